@@ -1,0 +1,44 @@
+//! Typed errors of the core. Every fallible public function returns [`Result`].
+//!
+//! The Python binding maps each variant to a subclass of `ylm.YlmError`
+//! (see `python/ylm/errors.py`); the CLI prints the message. Messages state what
+//! was expected, what came, and what to do.
+
+use thiserror::Error;
+
+/// Errors raised by `ylm-core`.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CoreError {
+    /// An array had the wrong length or shape.
+    #[error("shape mismatch for {what}: expected {expected}, got {got}")]
+    ShapeMismatch {
+        what: &'static str,
+        expected: String,
+        got: String,
+    },
+    /// `l_max` was negative or above the supported limit.
+    #[error("l_max = {l_max} is out of range: ylm supports 0 <= l_max <= {limit}; {hint}")]
+    LMaxOutOfRange {
+        l_max: i64,
+        limit: usize,
+        hint: &'static str,
+    },
+    /// A requested output would not fit in memory addressable by this process.
+    #[error("output of {elements} elements ({what}) is too large to allocate; evaluate fewer points or a smaller l_max")]
+    OutputTooLarge { what: &'static str, elements: u128 },
+    /// A direction was the zero vector, so it has no direction.
+    #[error("direction at row {row} is the zero vector; every direction needs a non-zero length")]
+    ZeroDirection { row: usize },
+    /// An input held NaN or infinity.
+    #[error("{what} at row {row} is not finite (NaN or infinity)")]
+    NonFinite { what: &'static str, row: usize },
+    /// An index (l, m) or flat index was out of range.
+    #[error("invalid index: {0}")]
+    InvalidIndex(String),
+    /// A parameter had an invalid value.
+    #[error("invalid argument {name}: {message}")]
+    InvalidArgument { name: &'static str, message: String },
+}
+
+/// The core's result type.
+pub type Result<T> = std::result::Result<T, CoreError>;
