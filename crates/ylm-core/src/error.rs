@@ -27,7 +27,7 @@ pub enum CoreError {
     #[error("output of {elements} elements ({what}) is too large to allocate; evaluate fewer points or a smaller l_max")]
     OutputTooLarge { what: &'static str, elements: u128 },
     /// A direction was the zero vector, so it has no direction.
-    #[error("direction at row {row} is the zero vector; every direction needs a non-zero length")]
+    #[error("direction at row {row} is the zero vector (or shorter than the smallest normal float); every direction needs a non-zero length")]
     ZeroDirection { row: usize },
     /// An input held NaN or infinity.
     #[error("{what} at row {row} is not finite (NaN or infinity)")]

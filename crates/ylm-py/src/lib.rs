@@ -1,1 +1,26 @@
+//! The `ylm._native` extension: thin PyO3 glue over `ylm-core`.
+//!
+//! Each `#[pyfunction]` extracts array views, validates dtypes and shapes, calls the core
+//! inside [`compute`] (the one place that releases the GIL and converts errors), and
+//! returns. There is no maths here; see `crates/ylm-core`.
 
+mod errors;
+mod sh;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    sh::register(m)?;
+    Ok(())
+}
+
+/// Run `f` with the GIL released and map a core error to the `ylm.errors` hierarchy.
+pub(crate) fn compute<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+where
+    F: Send + FnOnce() -> ylm_core::Result<T>,
+    T: Send,
+{
+    py.detach(f).map_err(|e| errors::to_py(py, e))
+}

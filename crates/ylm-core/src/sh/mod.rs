@@ -50,9 +50,16 @@
 
 use crate::error::{CoreError, Result};
 use crate::index::count;
-use crate::legendre::{qmm_seeds, scaled_column, tri, QTables, Scaled, SqrtTables};
+use crate::legendre::{qmm_seeds, scaled_column, QTables, Scaled, SqrtTables};
 use crate::parallel::{for_each_chunk, for_each_chunk2, Threads};
 use crate::real::Real;
+
+mod lanes;
+mod rows;
+use lanes::{run_points, LaneScratch, LaneTables, DYN};
+
+/// Above this l_max the row kernel beats the lane kernel (measured, see bench/RESULTS.md).
+const LANES_MAX: usize = 16;
 
 /// The largest `l_max` ylm accepts: one point at this degree is already 2 GiB of f64 output.
 pub const MAX_L_MAX: usize = 16_384;
@@ -81,10 +88,10 @@ pub fn checked_len(n_points: usize, per_point: usize, what: &'static str) -> Res
 
 #[derive(Debug, Clone)]
 enum Engine<T> {
-    /// Unscaled polynomial recurrence in T.
-    Native(QTables<T>),
+    /// Unscaled polynomial recurrence in T (tables and σ_m).
+    Native(QTables<T>, Vec<T>),
     /// Unscaled polynomial recurrence in f64, rounded to T (f32 above its native range).
-    Wide(QTables<f64>),
+    Wide(QTables<f64>, Vec<f64>),
     /// Scaled recurrence in f64 (above f64's native range).
     Scaled(SqrtTables, Vec<f64>),
 }
@@ -99,42 +106,27 @@ pub struct ShEval<T: Real> {
     engine: Engine<T>,
 }
 
-/// Per-thread scratch of the point kernels.
-struct Scratch<C> {
-    q: [Vec<C>; 3],
-    cp: Vec<C>,
-    sp: Vec<C>,
-    dz: Vec<C>,
-    xc: Vec<C>,
-    yc: Vec<C>,
-    xs: Vec<C>,
-    ys: Vec<C>,
-    /// f64 rows for the Wide engine with a narrower output type.
-    wide_vals: Vec<f64>,
-    wide_grad: Vec<f64>,
+/// Per-thread scratch of the scaled kernel.
+struct ScaledScratch {
+    col: Vec<f64>,
+    vals: Vec<f64>,
+    grad: Vec<f64>,
 }
 
-impl<C: Real> Scratch<C> {
-    fn new(l_max: usize, n: usize, wide: bool, grad: bool) -> Self {
-        let v = || vec![C::zero(); l_max + 2];
-        Scratch {
-            q: [v(), v(), v()],
-            cp: v(),
-            sp: v(),
-            dz: v(),
-            xc: v(),
-            yc: v(),
-            xs: v(),
-            ys: v(),
-            wide_vals: if wide { vec![0.0; n] } else { Vec::new() },
-            wide_grad: if wide && grad { vec![0.0; 3 * n] } else { Vec::new() },
+impl ScaledScratch {
+    fn new(l_max: usize, grad: bool) -> Self {
+        let n = count(l_max);
+        ScaledScratch {
+            col: vec![0.0; l_max + 2],
+            vals: vec![0.0; n],
+            grad: if grad { vec![0.0; 3 * n] } else { Vec::new() },
         }
     }
 }
 
 /// $\sigma_m$: 1 for m = 0, otherwise $\sqrt2$ times the phase.
 #[inline(always)]
-fn sigma(m: usize, cs_phase: bool) -> f64 {
+pub(crate) fn sigma(m: usize, cs_phase: bool) -> f64 {
     if m == 0 {
         1.0
     } else if cs_phase && m % 2 == 1 {
@@ -153,10 +145,11 @@ impl<T: Real> ShEval<T> {
     /// [`CoreError::LMaxOutOfRange`] if `l_max > MAX_L_MAX`.
     pub fn new(l_max: usize, cs_phase: bool, with_grad: bool) -> Result<Self> {
         check_l_max(l_max as i64)?;
+        let sig = |m: usize| sigma(m, cs_phase);
         let engine = if l_max <= T::NATIVE_MAX {
-            Engine::Native(QTables::new(l_max, with_grad))
+            Engine::Native(QTables::new(l_max, with_grad), (0..=l_max + 1).map(|m| T::of(sig(m))).collect())
         } else if l_max <= f64::NATIVE_MAX {
-            Engine::Wide(QTables::new(l_max, with_grad))
+            Engine::Wide(QTables::new(l_max, with_grad), (0..=l_max + 1).map(sig).collect())
         } else {
             Engine::Scaled(SqrtTables::new(l_max), qmm_seeds(l_max))
         };
@@ -205,7 +198,8 @@ impl<T: Real> ShEval<T> {
             if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
                 return Err(CoreError::NonFinite { what: "direction", row });
             }
-            if p[0] == T::zero() && p[1] == T::zero() && p[2] == T::zero() {
+            let big = p[0].abs().max(p[1].abs()).max(p[2].abs());
+            if big < T::min_positive_value() {
                 return Err(CoreError::ZeroDirection { row });
             }
         }
@@ -279,10 +273,7 @@ impl<T: Real> ShEval<T> {
         match grad {
             None => {
                 for_each_chunk(values, n, threads, |start, vals| {
-                    let mut s = self.scratch(false);
-                    for (j, row) in vals.chunks_exact_mut(n).enumerate() {
-                        self.point(point(start + j), row, None, &mut s);
-                    }
+                    self.points(start, vals, None, &point);
                 });
             }
             Some(g) => {
@@ -301,64 +292,100 @@ impl<T: Real> ShEval<T> {
                     });
                 }
                 for_each_chunk2(values, n, g, 3 * n, threads, |start, vals, gs| {
-                    let mut s = self.scratch(true);
-                    for (j, (row, grow)) in
-                        vals.chunks_exact_mut(n).zip(gs.chunks_exact_mut(3 * n)).enumerate()
-                    {
-                        self.point(point(start + j), row, Some(grow), &mut s);
-                    }
+                    self.points(start, vals, Some(gs), &point);
                 });
             }
         }
         Ok(())
     }
 
-    fn scratch(&self, grad: bool) -> (Scratch<T>, Scratch<f64>) {
-        let n = self.n();
+    /// Consecutive points `start..`: dispatch once to the engine and to the best SIMD
+    /// level of this CPU (pulp), then loop.
+    fn points<P>(&self, start: usize, vals: &mut [T], grads: Option<&mut [T]>, point: &P)
+    where
+        P: Fn(usize) -> [T; 3] + Sync,
+    {
+        let l_max = self.l_max;
+        let n_points = vals.len() / self.n();
+        let with_grad = grads.is_some();
         match &self.engine {
-            Engine::Native(_) => (Scratch::new(self.l_max, n, false, grad), Scratch::new(0, 0, false, false)),
-            _ => (Scratch::new(0, 0, false, false), Scratch::new(self.l_max, n, true, grad)),
-        }
-    }
-
-    /// One point: dispatch to the engine (and to the best SIMD level of this CPU).
-    #[inline]
-    fn point(&self, p: [T; 3], vals: &mut [T], grad: Option<&mut [T]>, s: &mut (Scratch<T>, Scratch<f64>)) {
-        let (l_max, cs) = (self.l_max, self.cs_phase);
-        match &self.engine {
-            Engine::Native(t) => {
-                let arch = pulp::Arch::new();
-                arch.dispatch(|| point_q(t, l_max, cs, p, vals, grad, &mut s.0));
+            Engine::Native(q, sigma) => {
+                let t = LaneTables { q, sigma };
+                let mut s = LaneScratch::<T>::new(l_max, with_grad);
+                let f = |i: usize| point(start + i);
+                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s });
             }
-            Engine::Wide(t) => {
-                let p64 = [p[0].f64(), p[1].f64(), p[2].f64()];
-                let sc = &mut s.1;
-                let mut wv = std::mem::take(&mut sc.wide_vals);
-                let mut wg = std::mem::take(&mut sc.wide_grad);
-                let arch = pulp::Arch::new();
-                arch.dispatch(|| {
-                    point_q(t, l_max, cs, p64, &mut wv, grad.is_some().then_some(&mut wg[..]), sc)
-                });
-                narrow(&wv, vals);
-                if let Some(g) = grad {
-                    narrow(&wg, g);
-                }
-                sc.wide_vals = wv;
-                sc.wide_grad = wg;
+            Engine::Wide(q, sigma) => {
+                let t = LaneTables { q, sigma };
+                let mut s = LaneScratch::<f64>::new(l_max, with_grad);
+                let f = |i: usize| {
+                    let p = point(start + i);
+                    [p[0].f64(), p[1].f64(), p[2].f64()]
+                };
+                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s });
             }
             Engine::Scaled(t, qmm) => {
-                let p64 = [p[0].f64(), p[1].f64(), p[2].f64()];
-                let sc = &mut s.1;
-                let mut wv = std::mem::take(&mut sc.wide_vals);
-                let mut wg = std::mem::take(&mut sc.wide_grad);
-                point_scaled(t, qmm, l_max, cs, p64, &mut wv, grad.is_some().then_some(&mut wg[..]), sc);
-                narrow(&wv, vals);
-                if let Some(g) = grad {
-                    narrow(&wg, g);
+                let n = self.n();
+                let mut sc = ScaledScratch::new(l_max, with_grad);
+                let mut grads = grads;
+                for (j, row) in vals.chunks_exact_mut(n).enumerate() {
+                    let p = point(start + j);
+                    let p64 = [p[0].f64(), p[1].f64(), p[2].f64()];
+                    let g = grads.as_deref_mut().map(|g| &mut g[j * 3 * n..(j + 1) * 3 * n]);
+                    let ScaledScratch { col, vals: wv, grad: wg } = &mut sc;
+                    point_scaled(t, qmm, l_max, self.cs_phase, p64, wv, g.is_some().then_some(&mut wg[..]), col);
+                    narrow(wv, row);
+                    if let Some(g) = g {
+                        narrow(wg, g);
+                    }
                 }
-                sc.wide_vals = wv;
-                sc.wide_grad = wg;
             }
+        }
+    }
+}
+
+/// One call of the lane kernel over a run of points, as a pulp job: `with_simd` is inlined
+/// into pulp's `#[target_feature]` entry points, so the lane loops compile to AVX2 / AVX-512
+/// where the CPU has them and to SSE2 otherwise.
+struct LaneJob<'a, C: Real, O: Real, F> {
+    t: &'a LaneTables<'a, C>,
+    l_max: usize,
+    n_points: usize,
+    point: &'a F,
+    vals: &'a mut [O],
+    grads: Option<&'a mut [O]>,
+    s: &'a mut LaneScratch<C>,
+}
+
+impl<C: Real, O: Real, F: Fn(usize) -> [C; 3]> pulp::WithSimd for LaneJob<'_, C, O, F> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let LaneJob { t, l_max, n_points, point, vals, grads, s } = self;
+        if l_max > LANES_MAX {
+            let mut rs = rows::RowScratch::<C>::new(l_max);
+            let n = count(l_max);
+            let mut wide = (vec![C::zero(); n], vec![C::zero(); if grads.is_some() { 3 * n } else { 0 }]);
+            let cs = t.sigma.get(1).is_some_and(|s| *s < C::zero());
+            rows::run_points(t.q, l_max, cs, point, vals, grads, &mut rs, &mut wide);
+            return;
+        }
+        // Small degrees get a kernel with l_max fixed at compile time (fully unrolled).
+        macro_rules! go {
+            ($fixed:expr) => {
+                run_points::<C, { $fixed }, F, O>(t, l_max, n_points, point, vals, grads, s)
+            };
+        }
+        match l_max {
+            0 => go!(0),
+            1 => go!(1),
+            2 => go!(2),
+            3 => go!(3),
+            4 => go!(4),
+            5 => go!(5),
+            6 => go!(6),
+            8 => go!(8),
+            _ => go!(DYN),
         }
     }
 }
@@ -372,7 +399,13 @@ fn narrow<T: Real>(src: &[f64], dst: &mut [T]) {
 
 /// Normalise a direction: returns the unit vector and $1/|\mathbf r|$.
 #[inline(always)]
-fn unit<C: Real>(p: [C; 3]) -> ([C; 3], C) {
+pub(crate) fn unit<C: Real>(p: [C; 3]) -> ([C; 3], C) {
+    let r2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    // Fast path: r² far from overflow and underflow.
+    if r2 > C::FLUSH && r2 < C::one() / C::FLUSH {
+        let inv = C::one() / r2.sqrt();
+        return ([p[0] * inv, p[1] * inv, p[2] * inv], inv);
+    }
     // Scale first so that huge or tiny (but finite, non-zero) inputs cannot overflow.
     let s = p[0].abs().max(p[1].abs()).max(p[2].abs());
     let (x, y, z) = (p[0] / s, p[1] / s, p[2] / s);
@@ -383,7 +416,7 @@ fn unit<C: Real>(p: [C; 3]) -> ([C; 3], C) {
 
 /// Exact pole values $y_l^0 = (\pm1)^l\sqrt{(2l+1)/4\pi}$ (all other m are already zero).
 #[inline]
-fn pole_values<C: Real>(l_max: usize, z: C, vals: &mut [C]) {
+pub(crate) fn pole_values<C: Real>(l_max: usize, z: C, vals: &mut [C]) {
     for l in 0..=l_max {
         let v = ((2 * l + 1) as f64 / (4.0 * std::f64::consts::PI)).sqrt();
         let v = if z < C::zero() && l % 2 == 1 { -v } else { v };
@@ -393,7 +426,7 @@ fn pole_values<C: Real>(l_max: usize, z: C, vals: &mut [C]) {
 
 /// Project the raw Cartesian gradient rows onto the tangent plane and divide by |r|.
 #[inline(always)]
-fn tangential<C: Real>(u: [C; 3], inv_r: C, g: &mut [C], n: usize) {
+pub(crate) fn tangential<C: Real>(u: [C; 3], inv_r: C, g: &mut [C], n: usize) {
     let (gx, rest) = g.split_at_mut(n);
     let (gy, gz) = rest.split_at_mut(n);
     for i in 0..n {
@@ -401,107 +434,6 @@ fn tangential<C: Real>(u: [C; 3], inv_r: C, g: &mut [C], n: usize) {
         gx[i] = (gx[i] - u[0] * d) * inv_r;
         gy[i] = (gy[i] - u[1] * d) * inv_r;
         gz[i] = (gz[i] - u[2] * d) * inv_r;
-    }
-}
-
-/// The unscaled polynomial kernel for one point (see the module docs).
-#[inline(always)]
-fn point_q<C: Real>(
-    t: &QTables<C>,
-    l_max: usize,
-    cs: bool,
-    p: [C; 3],
-    vals: &mut [C],
-    grad: Option<&mut [C]>,
-    s: &mut Scratch<C>,
-) {
-    let (u, inv_r) = unit(p);
-    let [x, y, z] = u;
-    let n = count(l_max);
-    let flush = C::FLUSH;
-    // C'_m = σ_m C_m, S'_m = σ_m S_m from (x + i y)^m, flushed below FLUSH (no subnormals).
-    {
-        let (mut cr, mut ci) = (C::one(), C::zero());
-        let (mut pr, mut pi) = (C::zero(), C::zero()); // C_{m-1}, S_{m-1}
-        for m in 0..=l_max {
-            let sg = C::of(sigma(m, cs));
-            s.cp[m] = sg * cr;
-            s.sp[m] = sg * ci;
-            if grad.is_some() {
-                let mf = C::of(m as f64) * sg;
-                s.xc[m] = mf * pr;
-                s.yc[m] = -(mf * pi);
-                s.xs[m] = mf * pi;
-                s.ys[m] = mf * pr;
-            }
-            pr = cr;
-            pi = ci;
-            let nr = cr * x - ci * y;
-            let ni = cr * y + ci * x;
-            cr = if nr.abs() < flush { C::zero() } else { nr };
-            ci = if ni.abs() < flush { C::zero() } else { ni };
-        }
-    }
-    let [q0, q1, q2] = &mut s.q;
-    for v in q1.iter_mut().chain(q2.iter_mut()) {
-        *v = C::zero();
-    }
-    let (mut q0, mut q1, mut q2) = (q0, q1, q2);
-    let mut grad = grad;
-    for l in 0..=l_max {
-        let base = tri(l, 0);
-        {
-            let a = &t.a[base..base + l];
-            let b = &t.b[base..base + l];
-            let (q0s, q1s, q2s) = (&mut q0[..l], &q1[..l], &q2[..l]);
-            // [1] eq. 11: Q̄_l^m = a (z Q̄_{l-1}^m) - (a b) Q̄_{l-2}^m
-            for m in 0..l {
-                q0s[m] = a[m] * (z * q1s[m]) - b[m] * q2s[m];
-            }
-            q0[l] = t.qmm[l];
-        }
-        let row = &mut vals[l * l..(l + 1) * (l + 1)];
-        let (neg, pos) = row.split_at_mut(l);
-        for m in 0..=l {
-            pos[m] = q0[m] * s.cp[m];
-        }
-        for j in 0..l {
-            let m = l - j;
-            neg[j] = q0[m] * s.sp[m];
-        }
-        if let Some(g) = grad.as_deref_mut() {
-            let k = &t.k[base..=base + l];
-            for m in 0..l {
-                s.dz[m] = k[m] * q0[m + 1];
-            }
-            s.dz[l] = C::zero();
-            let (gx, rest) = g.split_at_mut(n);
-            let (gy, gz) = rest.split_at_mut(n);
-            let r = l * l..(l + 1) * (l + 1);
-            let (gxn, gxp) = gx[r.clone()].split_at_mut(l);
-            let (gyn, gyp) = gy[r.clone()].split_at_mut(l);
-            let (gzn, gzp) = gz[r].split_at_mut(l);
-            for m in 0..=l {
-                gxp[m] = q0[m] * s.xc[m];
-                gyp[m] = q0[m] * s.yc[m];
-                gzp[m] = s.dz[m] * s.cp[m];
-            }
-            for j in 0..l {
-                let m = l - j;
-                gxn[j] = q0[m] * s.xs[m];
-                gyn[j] = q0[m] * s.ys[m];
-                gzn[j] = s.dz[m] * s.sp[m];
-            }
-        }
-        // rotate: q2 <- q1 (row l-1), q1 <- q0 (row l), q0 <- old q2 (reused)
-        std::mem::swap(&mut q2, &mut q1);
-        std::mem::swap(&mut q1, &mut q0);
-    }
-    if x == C::zero() && y == C::zero() {
-        pole_values(l_max, z, vals);
-    }
-    if let Some(g) = grad {
-        tangential(u, inv_r, g, n);
     }
 }
 
@@ -520,14 +452,13 @@ fn point_scaled(
     p: [f64; 3],
     vals: &mut [f64],
     grad: Option<&mut [f64]>,
-    s: &mut Scratch<f64>,
+    col: &mut [f64],
 ) {
     let (u, inv_r) = unit(p);
     let [x, y, z] = u;
     let n = count(l_max);
     let rho = x.hypot(y);
     let (ux, uy) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
-    let col = &mut s.q[0];
     let mut grad = grad;
     if let Some(g) = grad.as_deref_mut() {
         g.fill(0.0);
