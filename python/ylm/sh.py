@@ -110,7 +110,7 @@ def eval(dirs, l_max, *, grad=False, cs_phase=True, out=None, threads=None):  # 
     -----
     float64 is accurate to ``l_max >= 4096`` (absolute error below 1e-10 on the orthonormal
     scale at least 0.01 rad from a pole, exact values at the poles); float32 computes in
-    float64 above ``l_max = 64`` so that it stays within 1e-5 of float64 at any degree.
+    float64 above ``l_max = 16`` so that it stays within 1e-5 of float64 at any degree.
     """
     l_max = _l_max(l_max)
     arr = _as_float_array(dirs, "dirs")

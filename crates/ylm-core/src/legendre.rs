@@ -24,7 +24,7 @@
 //! $\max_z |\bar Q_l^m(z)| = \bar Q_l^m(1) = \sqrt{\tfrac{2l+1}{4\pi}}\sqrt{\tfrac{(l+m)!}{(l-m)!}}\,/\,(2^m m!)$
 //! grows with $l$: about $10^{13}$ at $l = 64$, $10^{106}$ at $l = 512$ and $10^{213}$ at
 //! $l = 1024$. The unscaled polynomial form is therefore used only up to
-//! [`crate::real::Real::NATIVE_MAX`] (1024 in f64, 64 in f32). Above, the
+//! [`crate::real::Real::NATIVE_MAX`] (1024 in f64, 16 in f32). Above, the
 //! [`scaled_column`] recurrence carries an extra binary exponent (a power of
 //! $2^{300}$), in the manner of \[2\] and \[3\], so that $\bar P_l^m = \bar Q_l^m \sin^m\theta$
 //! neither overflows nor underflows before it becomes significant. That path is tested to

@@ -37,7 +37,7 @@ impl Real for f64 {
 impl Real for f32 {
     const EPS: f64 = f32::EPSILON as f64;
     const FLUSH: f32 = 1e-30;
-    const NATIVE_MAX: usize = 64;
+    const NATIVE_MAX: usize = 16;
     #[inline(always)]
     fn of(v: f64) -> Self {
         v as f32

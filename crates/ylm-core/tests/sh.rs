@@ -303,7 +303,7 @@ fn f32_matches_f64() {
     let d32: Vec<f32> = d.iter().map(|v| *v as f32).collect();
     // compare at the f32-rounded directions so that only evaluation error is measured
     let d64: Vec<f64> = d32.iter().map(|v| *v as f64).collect();
-    for l_max in [4usize, 32, 64, 65, 256] {
+    for l_max in [4usize, 8, 16, 17, 64, 256] {
         let a = ylm_core::eval_xyz(&d32, l_max, true, Threads::Count(2)).unwrap();
         let b = ylm_core::eval_xyz(&d64, l_max, true, Threads::Count(2)).unwrap();
         let mut worst = 0.0f64;

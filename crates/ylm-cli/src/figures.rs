@@ -1,0 +1,197 @@
+//! Figures: the real SH basis gallery, and the demo report that collects them.
+//! Only drawing lives here; every value comes from `ylm_core::sh`.
+
+use crate::output::{png_rgb, write_atomic};
+use std::path::Path;
+use ylm_core::{count, index, ShEval, Threads};
+
+/// Viewing frame: the camera looks at the origin from a direction tilted 20° above the
+/// x-y plane and 30° round from +x, with +z up on screen (the maths frame of CONVENTIONS.md).
+fn camera() -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let (el, az) = (20f64.to_radians(), 30f64.to_radians());
+    let fwd = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]; // towards the viewer
+    let right = [-az.sin(), az.cos(), 0.0];
+    let up = [
+        fwd[1] * right[2] - fwd[2] * right[1],
+        fwd[2] * right[0] - fwd[0] * right[2],
+        fwd[0] * right[1] - fwd[1] * right[0],
+    ];
+    (fwd, right, up)
+}
+
+const POS: [f64; 3] = [0.90, 0.35, 0.15];
+const NEG: [f64; 3] = [0.15, 0.45, 0.90];
+
+/// Render the basis for l = 0..=l_max into an RGB8 image; returns (width, height, pixels).
+pub fn basis_image(l_max: usize, cell: u32, radius: bool, cs_phase: bool) -> Result<(u32, u32, Vec<u8>), String> {
+    if l_max > 12 {
+        return Err(format!("--l-max {l_max} is too large for a gallery; use at most 12"));
+    }
+    if !(16..=1024).contains(&cell) {
+        return Err(format!("--cell {cell} must be between 16 and 1024 pixels"));
+    }
+    let cols = 2 * l_max + 1;
+    let (w, h) = (cell * cols as u32, cell * (l_max as u32 + 1));
+    let mut img = vec![255u8; (w * h * 3) as usize];
+    let (fwd, right, up) = camera();
+    let c = cell as usize;
+    let n = count(l_max);
+    let plan = ShEval::<f64>::new(l_max, cs_phase, false).map_err(|e| e.to_string())?;
+    let light = {
+        let v = [0.5 * fwd[0] + 0.6 * up[0] - 0.3 * right[0], 0.5 * fwd[1] + 0.6 * up[1] - 0.3 * right[1], 0.5 * fwd[2] + 0.6 * up[2] - 0.3 * right[2]];
+        let r = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / r, v[1] / r, v[2] / r]
+    };
+    if !radius {
+        // Colour on the unit sphere: the same visible directions serve every cell.
+        let mut dirs = Vec::new();
+        let mut pix = Vec::new();
+        for py in 0..c {
+            for px in 0..c {
+                let u = (px as f64 + 0.5) / c as f64 * 2.2 - 1.1;
+                let v = 1.1 - (py as f64 + 0.5) / c as f64 * 2.2;
+                let r2 = u * u + v * v;
+                if r2 >= 1.0 {
+                    continue;
+                }
+                let d = (1.0 - r2).sqrt();
+                dirs.extend((0..3).map(|k| u * right[k] + v * up[k] + d * fwd[k]));
+                pix.push((px, py));
+            }
+        }
+        let mut vals = vec![0.0; pix.len() * n];
+        plan.eval_xyz_into(&dirs, &mut vals, None, Threads::All).map_err(|e| e.to_string())?;
+        for l in 0..=l_max {
+            let peak = ((2 * l + 1) as f64 / (4.0 * std::f64::consts::PI)).sqrt();
+            for m in -(l as i64)..=(l as i64) {
+                let i = index(l as i64, m).map_err(|e| e.to_string())?;
+                let (cx, cy) = ((m + l_max as i64) as usize * c, l * c);
+                for (k, &(px, py)) in pix.iter().enumerate() {
+                    let y = vals[k * n + i];
+                    let t = (y.abs() / peak).min(1.0).powf(0.7);
+                    let base = if y >= 0.0 { POS } else { NEG };
+                    let nd = &dirs[3 * k..3 * k + 3];
+                    let shade = 0.55 + 0.45 * (nd[0] * light[0] + nd[1] * light[1] + nd[2] * light[2]).max(0.0);
+                    let o = (((cy + py) * w as usize) + cx + px) * 3;
+                    for ch in 0..3 {
+                        let col = (0.92 * (1.0 - t) + base[ch] * t) * shade;
+                        img[o + ch] = (col.clamp(0.0, 1.0) * 255.0).round() as u8;
+                    }
+                }
+            }
+        }
+    } else {
+        // |y| as radius: ray-march each pixel against the surface r = |y(d)| / peak.
+        for l in 0..=l_max {
+            let peak = ((2 * l + 1) as f64 / (4.0 * std::f64::consts::PI)).sqrt();
+            for m in -(l as i64)..=(l as i64) {
+                let i = index(l as i64, m).map_err(|e| e.to_string())?;
+                let (cx, cy) = ((m + l_max as i64) as usize * c, l * c);
+                // sample a direction grid, splat points front to back by depth
+                let steps = 4 * c;
+                let mut depth = vec![f64::NEG_INFINITY; c * c];
+                let mut dirs = Vec::with_capacity(3 * steps * steps / 2);
+                for a in 0..steps / 2 {
+                    let th = std::f64::consts::PI * (a as f64 + 0.5) / (steps / 2) as f64;
+                    for b in 0..steps {
+                        let ph = 2.0 * std::f64::consts::PI * b as f64 / steps as f64;
+                        dirs.extend([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
+                    }
+                }
+                let vals = ylm_core::eval_xyz(&dirs, l, cs_phase, Threads::All).map_err(|e| e.to_string())?;
+                let nl = count(l);
+                for k in 0..dirs.len() / 3 {
+                    let y = vals[k * nl + i];
+                    let r = y.abs() / peak;
+                    let d = &dirs[3 * k..3 * k + 3];
+                    let p: Vec<f64> = d.iter().map(|v| v * r).collect();
+                    let (u, v, z) = (
+                        p[0] * right[0] + p[1] * right[1] + p[2] * right[2],
+                        p[0] * up[0] + p[1] * up[1] + p[2] * up[2],
+                        p[0] * fwd[0] + p[1] * fwd[1] + p[2] * fwd[2],
+                    );
+                    let px = ((u + 1.1) / 2.2 * c as f64) as isize;
+                    let py = ((1.1 - v) / 2.2 * c as f64) as isize;
+                    if px < 0 || py < 0 || px >= c as isize || py >= c as isize {
+                        continue;
+                    }
+                    let q = py as usize * c + px as usize;
+                    if z > depth[q] {
+                        depth[q] = z;
+                        let base = if y >= 0.0 { POS } else { NEG };
+                        let shade = 0.45 + 0.55 * (0.5 + 0.5 * z.clamp(-1.0, 1.0));
+                        let o = (((cy + py as usize) * w as usize) + cx + px as usize) * 3;
+                        for ch in 0..3 {
+                            img[o + ch] = ((base[ch] * shade).clamp(0.0, 1.0) * 255.0).round() as u8;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok((w, h, img))
+}
+
+pub fn basis_png(l_max: usize, cell: u32, radius: bool, cs_phase: bool, out: &Path) -> Result<(), String> {
+    let (w, h, img) = basis_image(l_max, cell, radius, cs_phase)?;
+    write_atomic(out, &png_rgb(w, h, &img)?)
+}
+
+/// The demo: what ylm can do today, as files and an HTML page that shows them.
+pub fn demo(dir: &Path) -> Result<(), String> {
+    let l_max = 4;
+    basis_png(l_max, 120, false, true, &dir.join("basis.png"))?;
+    basis_png(l_max, 120, true, true, &dir.join("basis_radius.png"))?;
+    // A numerical check the report prints: orthonormality of the basis under
+    // Gauss–Legendre × uniform-φ quadrature, exact for this degree.
+    let lq = 16;
+    let (x, wq) = ylm_core::quadrature::gauss_legendre(lq + 1);
+    let nphi = 2 * lq + 1;
+    let mut dirs = Vec::new();
+    let mut wts = Vec::new();
+    for (xi, wi) in x.iter().zip(&wq) {
+        for k in 0..nphi {
+            let phi = 2.0 * std::f64::consts::PI * k as f64 / nphi as f64;
+            let r = (1.0 - xi * xi).sqrt();
+            dirs.extend([r * phi.cos(), r * phi.sin(), *xi]);
+            wts.push(wi * 2.0 * std::f64::consts::PI / nphi as f64);
+        }
+    }
+    let n = count(lq);
+    let y = ylm_core::eval_xyz(&dirs, lq, true, Threads::All).map_err(|e| e.to_string())?;
+    let mut worst = 0.0f64;
+    for i in 0..n {
+        for j in i..n {
+            let g: f64 = y.chunks(n).zip(&wts).map(|(r, w)| w * r[i] * r[j]).sum();
+            worst = worst.max((g - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    let html = format!(
+        r#"<!doctype html>
+<html><head><meta charset="utf-8"><title>ylm demo</title>
+<style>body{{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}}img{{max-width:100%}}code{{background:#eee;padding:0 .2em}}</style></head>
+<body>
+<h1>ylm {version} — demo</h1>
+<p>ylm turns functions on the sphere into a few spherical-harmonic coefficients and back.
+This report shows what exists today: the real spherical harmonics y<sub>l</sub><sup>m</sup> of any degree
+(orthonormal, Condon–Shortley phase on, index <code>i = l(l+1)+m</code>; see docs/CONVENTIONS.md).
+Environment-map lighting and precomputed radiance transfer are still to come.</p>
+<h2>The real SH basis, l = 0..{l_max}</h2>
+<p>One row per degree l, one sphere per order m = −l..l (left to right). Warm: positive, cool: negative;
+colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
+<img src="basis.png" alt="real SH basis on spheres">
+<h2>The same basis as |y| radius plots</h2>
+<img src="basis_radius.png" alt="real SH basis as polar plots">
+<h2>Orthonormality, checked now</h2>
+<p>Gram matrix of all {n} harmonics up to l = {lq} under Gauss–Legendre × uniform-φ quadrature
+({nq} directions, exact at this degree): max |G − I| = {worst:.2e}.</p>
+</body></html>
+"#,
+        version = env!("CARGO_PKG_VERSION"),
+        nq = wts.len(),
+    );
+    write_atomic(&dir.join("index.html"), html.as_bytes())?;
+    println!("wrote {}", dir.join("index.html").display());
+    println!("orthonormality to l = {lq}: max |G - I| = {worst:.2e}");
+    Ok(())
+}
