@@ -388,3 +388,29 @@ proptest! {
         }
     }
 }
+
+/// Every kernel (small, lanes, rows; streamed or not) forms each value by the same
+/// operations: values alone, values with gradients, and a large (streamed) call agree bit
+/// for bit.
+#[test]
+fn kernels_agree_bitwise() {
+    for l_max in [0usize, 2, 5, 8, 12, 16, 17, 40] {
+        let n = count(l_max);
+        // enough points that the output exceeds the streaming threshold (16 MiB)
+        let np = (17usize << 20) / (8 * n) + 3;
+        let d = directions(np, 11);
+        let plan = ShEval::<f64>::new(l_max, true, true).unwrap();
+        let mut big = vec![0.0; np * n];
+        plan.eval_xyz_into(&d, &mut big, None, Threads::Count(2)).unwrap();
+        let k = 37.min(np);
+        let mut v = vec![0.0; k * n];
+        let mut g = vec![0.0; 3 * k * n];
+        plan.eval_xyz_into(&d[..3 * k], &mut v, None, Threads::Count(1)).unwrap();
+        let mut vg = vec![0.0; k * n];
+        plan.eval_xyz_into(&d[..3 * k], &mut vg, Some(&mut g), Threads::Count(1)).unwrap();
+        for i in 0..k * n {
+            assert_eq!(v[i].to_bits(), vg[i].to_bits(), "l_max={l_max} i={i}: values vs values+grad");
+            assert_eq!(v[i].to_bits(), big[i].to_bits(), "l_max={l_max} i={i}: small vs streamed call");
+        }
+    }
+}

@@ -70,20 +70,15 @@ pub(crate) fn lanes<C: Real, const FIXED: usize>(
     let l_max = if FIXED != DYN { FIXED } else { l_max };
     let n = count(l_max);
     let q = t.q;
-    // unit vectors: scale by the largest component first, so that no finite input with a
-    // normal-range component can overflow or underflow r².
+    // unit vectors, exactly as every other kernel forms them (super::unit)
     let mut x = splat(C::zero());
     let mut y = splat(C::zero());
     let mut z = splat(C::zero());
     let mut inv = splat(C::zero());
     for w in 0..W {
-        let rs = C::one() / p[w][0].abs().max(p[w][1].abs()).max(p[w][2].abs());
-        let (a, b, c) = (p[w][0] * rs, p[w][1] * rs, p[w][2] * rs);
-        let ir = C::one() / (a * a + b * b + c * c).sqrt();
-        x[w] = a * ir;
-        y[w] = b * ir;
-        z[w] = c * ir;
-        inv[w] = ir * rs;
+        let (u, iv) = super::unit(p[w]);
+        [x[w], y[w], z[w]] = u;
+        inv[w] = iv;
     }
     let with_grad = grad.is_some();
     // C'_m = σ_m Re (x+iy)^m, S'_m = σ_m Im (x+iy)^m, flushed below FLUSH.
@@ -206,6 +201,7 @@ pub(crate) fn run_points<C: Real, const FIXED: usize, F, O: Real>(
     vals: &mut [O],
     mut grad: Option<&mut [O]>,
     s: &mut LaneScratch<C>,
+    streaming: bool,
 ) where
     F: Fn(usize) -> [C; 3],
 {
@@ -218,8 +214,16 @@ pub(crate) fn run_points<C: Real, const FIXED: usize, F, O: Real>(
         let live = (n_points - i).min(W);
         let pts: [[C; 3]; W] =
             std::array::from_fn(|w| if w < live { point(i + w) } else { [C::zero(), C::zero(), C::one()] });
-        let direct = same && live == W;
-        if direct {
+        let direct = same && live == W && !streaming;
+        if same && live == W && streaming {
+            // full group, large output: form in scratch, stream out (stream.rs)
+            let g = grad.is_some().then_some(&mut tg[..]);
+            lanes::<C, FIXED>(t, l_max, &pts, &mut tv, g, s);
+            super::stream::copy(cast_mut::<O, C>(&mut vals[i * n..(i + W) * n]), &tv);
+            if let Some(g) = grad.as_deref_mut() {
+                super::stream::copy(cast_mut::<O, C>(&mut g[i * 3 * n..(i + W) * 3 * n]), &tg);
+            }
+        } else if direct {
             // SAFETY-free reinterpretation: C and O are the same type here.
             let v = cast_mut::<O, C>(&mut vals[i * n..(i + W) * n]);
             let g = grad.as_deref_mut().map(|g| cast_mut::<O, C>(&mut g[i * 3 * n..(i + W) * 3 * n]));
@@ -237,6 +241,9 @@ pub(crate) fn run_points<C: Real, const FIXED: usize, F, O: Real>(
             }
         }
         i += live;
+    }
+    if streaming {
+        super::stream::fence();
     }
     s.tmp_vals = tv;
     s.tmp_grad = tg;

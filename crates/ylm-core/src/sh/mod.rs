@@ -56,10 +56,12 @@ use crate::real::Real;
 
 mod lanes;
 mod rows;
+mod small;
+mod stream;
 use lanes::{run_points, LaneScratch, LaneTables, DYN};
 
 /// Above this l_max the row kernel beats the lane kernel (measured, see bench/RESULTS.md).
-const LANES_MAX: usize = 16;
+const LANES_MAX: usize = 160;
 
 /// The largest `l_max` ylm accepts: one point at this degree is already 2 GiB of f64 output.
 pub const MAX_L_MAX: usize = 16_384;
@@ -270,10 +272,13 @@ impl<T: Real> ShEval<T> {
                 got: format!("{} elements", values.len()),
             });
         }
+        // Stream stores when the call's whole output is far larger than the caches.
+        let out_bytes = std::mem::size_of_val(values) + grad.as_deref().map_or(0, std::mem::size_of_val);
+        let streaming = out_bytes >= stream::STREAM_BYTES;
         match grad {
             None => {
                 for_each_chunk(values, n, threads, |start, vals| {
-                    self.points(start, vals, None, &point);
+                    self.points(start, vals, None, &point, streaming);
                 });
             }
             Some(g) => {
@@ -292,7 +297,7 @@ impl<T: Real> ShEval<T> {
                     });
                 }
                 for_each_chunk2(values, n, g, 3 * n, threads, |start, vals, gs| {
-                    self.points(start, vals, Some(gs), &point);
+                    self.points(start, vals, Some(gs), &point, streaming);
                 });
             }
         }
@@ -301,7 +306,7 @@ impl<T: Real> ShEval<T> {
 
     /// Consecutive points `start..`: dispatch once to the engine and to the best SIMD
     /// level of this CPU (pulp), then loop.
-    fn points<P>(&self, start: usize, vals: &mut [T], grads: Option<&mut [T]>, point: &P)
+    fn points<P>(&self, start: usize, vals: &mut [T], grads: Option<&mut [T]>, point: &P, streaming: bool)
     where
         P: Fn(usize) -> [T; 3] + Sync,
     {
@@ -313,7 +318,7 @@ impl<T: Real> ShEval<T> {
                 let t = LaneTables { q, sigma };
                 let mut s = LaneScratch::<T>::new(l_max, with_grad);
                 let f = |i: usize| point(start + i);
-                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s });
+                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
             }
             Engine::Wide(q, sigma) => {
                 let t = LaneTables { q, sigma };
@@ -322,7 +327,7 @@ impl<T: Real> ShEval<T> {
                     let p = point(start + i);
                     [p[0].f64(), p[1].f64(), p[2].f64()]
                 };
-                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s });
+                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
             }
             Engine::Scaled(t, qmm) => {
                 let n = self.n();
@@ -355,26 +360,56 @@ struct LaneJob<'a, C: Real, O: Real, F> {
     vals: &'a mut [O],
     grads: Option<&'a mut [O]>,
     s: &'a mut LaneScratch<C>,
+    /// Stream the stores (the whole call's output is far larger than the caches).
+    streaming: bool,
 }
 
 impl<C: Real, O: Real, F: Fn(usize) -> [C; 3]> pulp::WithSimd for LaneJob<'_, C, O, F> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let LaneJob { t, l_max, n_points, point, vals, grads, s } = self;
+        let LaneJob { t, l_max, n_points, point, vals, grads, s, streaming } = self;
         if l_max > LANES_MAX {
             let mut rs = rows::RowScratch::<C>::new(l_max);
             let n = count(l_max);
             let mut wide = (vec![C::zero(); n], vec![C::zero(); if grads.is_some() { 3 * n } else { 0 }]);
             let cs = t.sigma.get(1).is_some_and(|s| *s < C::zero());
-            rows::run_points(t.q, l_max, cs, point, vals, grads, &mut rs, &mut wide);
+            rows::run_points(t.q, l_max, cs, point, vals, grads, &mut rs, &mut wide, streaming);
             return;
         }
         // Small degrees get a kernel with l_max fixed at compile time (fully unrolled).
         macro_rules! go {
             ($fixed:expr) => {
-                run_points::<C, { $fixed }, F, O>(t, l_max, n_points, point, vals, grads, s)
+                run_points::<C, { $fixed }, F, O>(t, l_max, n_points, point, vals, grads, s, streaming)
             };
+        }
+        if grads.is_none() && l_max <= small::SMALL_MAX && same_type::<C, O>() {
+            let v = lanes::cast_mut::<O, C>(vals);
+            macro_rules! small {
+                ($l:expr) => {
+                    small::run_points::<C, { $l }, F>(t, point, v, streaming)
+                };
+            }
+            match l_max {
+                0 => small!(0),
+                1 => small!(1),
+                2 => small!(2),
+                3 => small!(3),
+                4 => small!(4),
+                5 => small!(5),
+                6 => small!(6),
+                7 => small!(7),
+                8 => small!(8),
+                9 => small!(9),
+                10 => small!(10),
+                11 => small!(11),
+                12 => small!(12),
+                13 => small!(13),
+                14 => small!(14),
+                15 => small!(15),
+                _ => small!(16),
+            }
+            return;
         }
         match l_max {
             0 => go!(0),
@@ -388,6 +423,10 @@ impl<C: Real, O: Real, F: Fn(usize) -> [C; 3]> pulp::WithSimd for LaneJob<'_, C,
             _ => go!(DYN),
         }
     }
+}
+
+fn same_type<A: 'static, B: 'static>() -> bool {
+    std::any::TypeId::of::<A>() == std::any::TypeId::of::<B>()
 }
 
 #[inline]

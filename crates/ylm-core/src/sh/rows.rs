@@ -36,6 +36,7 @@ pub(crate) fn run_points<C: Real, F, O: Real>(
     mut grad: Option<&mut [O]>,
     s: &mut RowScratch<C>,
     wide: &mut (Vec<C>, Vec<C>),
+    streaming: bool,
 ) where
     F: Fn(usize) -> [C; 3],
 {
@@ -43,7 +44,14 @@ pub(crate) fn run_points<C: Real, F, O: Real>(
     let same = std::any::TypeId::of::<C>() == std::any::TypeId::of::<O>();
     for (j, row) in vals.chunks_exact_mut(n).enumerate() {
         let g = grad.as_deref_mut().map(|g| &mut g[j * 3 * n..(j + 1) * 3 * n]);
-        if same {
+        if same && streaming {
+            let (wv, wg) = (&mut wide.0, &mut wide.1);
+            point_q(t, l_max, cs, point(j), wv, g.is_some().then_some(&mut wg[..]), s);
+            super::stream::copy(super::lanes::cast_mut::<O, C>(row), wv);
+            if let Some(g) = g {
+                super::stream::copy(super::lanes::cast_mut::<O, C>(g), wg);
+            }
+        } else if same {
             let row = super::lanes::cast_mut::<O, C>(row);
             let g = g.map(super::lanes::cast_mut::<O, C>);
             point_q(t, l_max, cs, point(j), row, g, s);
@@ -59,6 +67,9 @@ pub(crate) fn run_points<C: Real, F, O: Real>(
                 }
             }
         }
+    }
+    if streaming {
+        super::stream::fence();
     }
 }
 
