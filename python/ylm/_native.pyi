@@ -17,6 +17,7 @@ def sh_eval_into(
     values: np.ndarray,
     grad: Optional[np.ndarray] = None,
     threads: Optional[int] = None,
+    fresh: bool = False,
 ) -> None: ...
 def sh_eval_angles_into(
     theta: np.ndarray,
@@ -26,5 +27,6 @@ def sh_eval_angles_into(
     values: np.ndarray,
     grad: Optional[np.ndarray] = None,
     threads: Optional[int] = None,
+    fresh: bool = False,
 ) -> None: ...
 def plm_column(m: int, l_max: int, theta: np.ndarray) -> np.ndarray: ...

@@ -117,7 +117,9 @@ def eval(dirs, l_max, *, grad=False, cs_phase=True, out=None, threads=None):  # 
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ShapeError(f"dirs: expected shape (N, 3), got {arr.shape}")
     values, grads = _outputs(arr.shape[0], l_max, arr.dtype, grad, out)
-    _native.sh_eval_into(arr, l_max, bool(cs_phase), values, grads, threads)
+    # fresh=True: the arrays were just allocated here, so ordinary stores are faster
+    # than streaming ones (see Stores in crates/ylm-core/src/sh/mod.rs).
+    _native.sh_eval_into(arr, l_max, bool(cs_phase), values, grads, threads, out is None)
     return (values, grads) if grad else values
 
 
@@ -146,7 +148,7 @@ def eval_angles(theta: ArrayLike, phi: ArrayLike, l_max: int, *, grad: bool = Fa
     if p.dtype != t.dtype:
         raise DTypeError(f"phi: expected the dtype of theta ({t.dtype}), got {p.dtype}")
     values, grads = _outputs(t.shape[0], l_max, t.dtype, grad, out)
-    _native.sh_eval_angles_into(t, p, l_max, bool(cs_phase), values, grads, threads)
+    _native.sh_eval_angles_into(t, p, l_max, bool(cs_phase), values, grads, threads, out is None)
     return (values, grads) if grad else values
 
 

@@ -25,4 +25,4 @@ pub use error::{CoreError, Result};
 pub use index::{count, index, lm};
 pub use parallel::Threads;
 pub use real::Real;
-pub use sh::{eval_xyz, eval_xyz_grad, ShEval, MAX_L_MAX};
+pub use sh::{eval_xyz, eval_xyz_grad, ShEval, Stores, MAX_L_MAX};

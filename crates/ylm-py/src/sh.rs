@@ -3,7 +3,7 @@
 use crate::{compute, errors::raise};
 use numpy::{Element, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use ylm_core::{Real, ShEval, Threads};
+use ylm_core::{Real, ShEval, Stores, Threads};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_l_max, m)?)?;
@@ -79,6 +79,7 @@ fn eval_typed<T: Real + Element>(
     values: &Bound<'_, PyAny>,
     grad: Option<&Bound<'_, PyAny>>,
     threads: Option<usize>,
+    fresh: bool,
 ) -> PyResult<()> {
     let a = input::<T>(a, if b.is_some() { "theta" } else { "dirs" })?;
     let npts = if b.is_some() {
@@ -106,7 +107,8 @@ fn eval_typed<T: Real + Element>(
     let values = output::<T>(values, "out (values)", &[npts, n])?;
     let grad = grad.map(|g| output::<T>(g, "out (gradients)", &[npts, 3, n])).transpose()?;
     let with_grad = grad.is_some();
-    let plan = compute(py, || ShEval::<T>::new(l_max, cs_phase, with_grad))?;
+    let stores = if fresh { Stores::Cached } else { Stores::Auto };
+    let plan = compute(py, || Ok(ShEval::<T>::new(l_max, cs_phase, with_grad)?.with_stores(stores)))?;
     let ra = a.readonly();
     let rb = b.as_ref().map(|b| b.readonly());
     let read_only = |_| raise(py, "ShapeError", "out: the array is read-only or already borrowed".to_string());
@@ -125,7 +127,7 @@ fn eval_typed<T: Real + Element>(
 
 /// Evaluate real SH at Cartesian directions into preallocated arrays (see `ylm.sh.eval`).
 #[pyfunction]
-#[pyo3(signature = (dirs, l_max, cs_phase, values, grad=None, threads=None))]
+#[pyo3(signature = (dirs, l_max, cs_phase, values, grad=None, threads=None, fresh=false))]
 fn sh_eval_into(
     py: Python<'_>,
     dirs: &Bound<'_, PyAny>,
@@ -134,12 +136,13 @@ fn sh_eval_into(
     values: &Bound<'_, PyAny>,
     grad: Option<&Bound<'_, PyAny>>,
     threads: Option<usize>,
+    fresh: bool,
 ) -> PyResult<()> {
     let l_max = check_l_max(py, l_max)?;
     if dirs.cast::<PyArrayDyn<f64>>().is_ok() {
-        eval_typed::<f64>(py, dirs, None, l_max, cs_phase, values, grad, threads)
+        eval_typed::<f64>(py, dirs, None, l_max, cs_phase, values, grad, threads, fresh)
     } else if dirs.cast::<PyArrayDyn<f32>>().is_ok() {
-        eval_typed::<f32>(py, dirs, None, l_max, cs_phase, values, grad, threads)
+        eval_typed::<f32>(py, dirs, None, l_max, cs_phase, values, grad, threads, fresh)
     } else {
         Err(raise(py, "DTypeError", format!("dirs: expected float32 or float64, got {}", dtype_name(dirs))))
     }
@@ -147,7 +150,7 @@ fn sh_eval_into(
 
 /// Evaluate real SH at angles (theta, phi) into preallocated arrays (see `ylm.sh.eval_angles`).
 #[pyfunction]
-#[pyo3(signature = (theta, phi, l_max, cs_phase, values, grad=None, threads=None))]
+#[pyo3(signature = (theta, phi, l_max, cs_phase, values, grad=None, threads=None, fresh=false))]
 #[allow(clippy::too_many_arguments)]
 fn sh_eval_angles_into(
     py: Python<'_>,
@@ -158,12 +161,13 @@ fn sh_eval_angles_into(
     values: &Bound<'_, PyAny>,
     grad: Option<&Bound<'_, PyAny>>,
     threads: Option<usize>,
+    fresh: bool,
 ) -> PyResult<()> {
     let l_max = check_l_max(py, l_max)?;
     if theta.cast::<PyArrayDyn<f64>>().is_ok() {
-        eval_typed::<f64>(py, theta, Some(phi), l_max, cs_phase, values, grad, threads)
+        eval_typed::<f64>(py, theta, Some(phi), l_max, cs_phase, values, grad, threads, fresh)
     } else if theta.cast::<PyArrayDyn<f32>>().is_ok() {
-        eval_typed::<f32>(py, theta, Some(phi), l_max, cs_phase, values, grad, threads)
+        eval_typed::<f32>(py, theta, Some(phi), l_max, cs_phase, values, grad, threads, fresh)
     } else {
         Err(raise(py, "DTypeError", format!("theta: expected float32 or float64, got {}", dtype_name(theta))))
     }

@@ -98,6 +98,18 @@ enum Engine<T> {
     Scaled(SqrtTables, Vec<f64>),
 }
 
+/// How the kernels store their output (results are the same bits either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Stores {
+    /// Streaming (non-temporal) stores when a call's output exceeds 16 MiB, ordinary stores
+    /// otherwise: best when the output memory is already mapped (a reused `out` array).
+    #[default]
+    Auto,
+    /// Always ordinary stores: best for freshly allocated output, whose first touch maps
+    /// and zeroes each page (streaming stores then measured 1.5x slower).
+    Cached,
+}
+
 /// A plan for evaluating all $y_l^m$, $0 \le l \le l_{max}$: it owns the recurrence tables,
 /// built once, and is `Send + Sync`, so one plan serves many calls and threads.
 #[derive(Debug, Clone)]
@@ -105,6 +117,7 @@ pub struct ShEval<T: Real> {
     l_max: usize,
     cs_phase: bool,
     with_grad: bool,
+    stores: Stores,
     engine: Engine<T>,
 }
 
@@ -155,7 +168,13 @@ impl<T: Real> ShEval<T> {
         } else {
             Engine::Scaled(SqrtTables::new(l_max), qmm_seeds(l_max))
         };
-        Ok(ShEval { l_max, cs_phase, with_grad, engine })
+        Ok(ShEval { l_max, cs_phase, with_grad, stores: Stores::Auto, engine })
+    }
+
+    /// Choose how outputs are stored (see [`Stores`]); the values do not change.
+    pub fn with_stores(mut self, stores: Stores) -> Self {
+        self.stores = stores;
+        self
     }
 
     pub fn l_max(&self) -> usize {
@@ -274,7 +293,7 @@ impl<T: Real> ShEval<T> {
         }
         // Stream stores when the call's whole output is far larger than the caches.
         let out_bytes = std::mem::size_of_val(values) + grad.as_deref().map_or(0, std::mem::size_of_val);
-        let streaming = out_bytes >= stream::STREAM_BYTES;
+        let streaming = self.stores == Stores::Auto && out_bytes >= stream::STREAM_BYTES;
         match grad {
             None => {
                 for_each_chunk(values, n, threads, |start, vals| {
