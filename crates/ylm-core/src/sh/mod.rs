@@ -487,11 +487,12 @@ pub(crate) fn pole_values<C: Real>(l_max: usize, z: C, vals: &mut [C]) {
 pub(crate) fn tangential<C: Real>(u: [C; 3], inv_r: C, g: &mut [C], n: usize) {
     let (gx, rest) = g.split_at_mut(n);
     let (gy, gz) = rest.split_at_mut(n);
-    for i in 0..n {
-        let d = u[0] * gx[i] + u[1] * gy[i] + u[2] * gz[i];
-        gx[i] = (gx[i] - u[0] * d) * inv_r;
-        gy[i] = (gy[i] - u[1] * d) * inv_r;
-        gz[i] = (gz[i] - u[2] * d) * inv_r;
+    // iterators, not indices: no bounds checks, so the loop vectorises along i
+    for ((x, y), z) in gx.iter_mut().zip(gy.iter_mut()).zip(gz.iter_mut()) {
+        let d = u[0] * *x + u[1] * *y + u[2] * *z;
+        *x = (*x - u[0] * d) * inv_r;
+        *y = (*y - u[1] * d) * inv_r;
+        *z = (*z - u[2] * d) * inv_r;
     }
 }
 
