@@ -212,8 +212,10 @@ pub(crate) fn run_points<C: Real, const FIXED: usize, F, O: Real>(
     let mut i = 0;
     while i < n_points {
         let live = (n_points - i).min(W);
-        let pts: [[C; 3]; W] =
-            std::array::from_fn(|w| if w < live { point(i + w) } else { [C::zero(), C::zero(), C::one()] });
+        let mut pts = [[C::zero(), C::zero(), C::one()]; W];
+        for (w, p) in pts.iter_mut().enumerate().take(live) {
+            *p = point(i + w);
+        }
         let direct = same && live == W && !streaming;
         if same && live == W && streaming {
             // full group, large output: form in scratch, stream out (stream.rs)

@@ -215,13 +215,22 @@ impl<T: Real> ShEval<T> {
             });
         }
         let n_points = xyz.len() / 3;
-        for (row, p) in xyz.chunks_exact(3).enumerate() {
-            if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
-                return Err(CoreError::NonFinite { what: "direction", row });
-            }
+        // One branch-free pass (it vectorises); the slow search only runs on bad input.
+        let tiny = T::min_positive_value();
+        let ok = xyz.chunks_exact(3).fold(true, |ok, p| {
             let big = p[0].abs().max(p[1].abs()).max(p[2].abs());
-            if big < T::min_positive_value() {
-                return Err(CoreError::ZeroDirection { row });
+            // (max ignores NaN, hence the explicit finiteness test)
+            ok & p[0].is_finite() & p[1].is_finite() & p[2].is_finite() & (big >= tiny)
+        });
+        if !ok {
+            for (row, p) in xyz.chunks_exact(3).enumerate() {
+                if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
+                    return Err(CoreError::NonFinite { what: "direction", row });
+                }
+                let big = p[0].abs().max(p[1].abs()).max(p[2].abs());
+                if big < tiny {
+                    return Err(CoreError::ZeroDirection { row });
+                }
             }
         }
         self.run(n_points, |i| [xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]], values, grad, threads)

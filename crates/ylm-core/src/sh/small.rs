@@ -44,7 +44,10 @@ where
     let mut buf = [C::zero(); K * M * M];
     let buf = &mut buf[..K * n];
     for g in &mut groups {
-        let pts: [[C; 3]; K] = std::array::from_fn(|i| point(j + i));
+        let mut pts = [[C::zero(); 3]; K];
+        for (i, p) in pts.iter_mut().enumerate() {
+            *p = point(j + i);
+        }
         if streaming {
             group::<C, L, K>(&a, &b, &sig, &qmm, &pts, buf, n);
             super::stream::copy(g, buf);
