@@ -152,25 +152,26 @@ pub(crate) fn lanes<C: Real, const FIXED: usize>(
                     splat(C::zero())
                 };
                 let (cm, sm) = (&s.cp[m], &s.sp[m]);
+                // Store the tangential part (I - u uᵀ) ∇F / |r| directly, with the same
+                // operations as super::tangential, so no second pass over the block.
+                let mut put = |w: usize, i: usize, fx: C, fy: C, fz: C| {
+                    let d = x[w] * fx + y[w] * fy + z[w] * fz;
+                    let o = w * 3 * n + i;
+                    g[o] = (fx - x[w] * d) * inv[w];
+                    g[o + n] = (fy - y[w] * d) * inv[w];
+                    g[o + 2 * n] = (fz - z[w] * d) * inv[w];
+                };
                 if m == 0 {
                     for w in 0..W {
-                        let o = w * 3 * n + row0;
-                        g[o] = C::zero();
-                        g[o + n] = C::zero();
-                        g[o + 2 * n] = dz[w] * cm[w];
+                        put(w, row0, C::zero(), C::zero(), dz[w] * cm[w]);
                     }
                 } else {
                     // ∂x C'_m = σ_m m C_{m-1}, ∂y C'_m = -σ_m m S_{m-1}; ∂x S'_m = σ_m m S_{m-1},
                     // ∂y S'_m = σ_m m C_{m-1}
                     let (xc, yc) = (&s.xc[m], &s.yc[m]);
                     for w in 0..W {
-                        let o = w * 3 * n;
-                        g[o + row0 + m] = qm[w] * xc[w];
-                        g[o + n + row0 + m] = -(qm[w] * yc[w]);
-                        g[o + 2 * n + row0 + m] = dz[w] * cm[w];
-                        g[o + row0 - m] = qm[w] * yc[w];
-                        g[o + n + row0 - m] = qm[w] * xc[w];
-                        g[o + 2 * n + row0 - m] = dz[w] * sm[w];
+                        put(w, row0 + m, qm[w] * xc[w], -(qm[w] * yc[w]), dz[w] * cm[w]);
+                        put(w, row0 - m, qm[w] * yc[w], qm[w] * xc[w], dz[w] * sm[w]);
                     }
                 }
             }
@@ -183,11 +184,7 @@ pub(crate) fn lanes<C: Real, const FIXED: usize>(
             super::pole_values(l_max, z[w], &mut vals[w * n..(w + 1) * n]);
         }
     }
-    if let Some(g) = grad {
-        for w in 0..W {
-            super::tangential([x[w], y[w], z[w]], inv[w], &mut g[w * 3 * n..(w + 1) * 3 * n], n);
-        }
-    }
+
 }
 
 /// Run the lane kernel over consecutive points, padding the last group.
