@@ -49,6 +49,8 @@ pub(crate) struct LaneTables<'a, C> {
     pub q: &'a QTables<C>,
     /// σ_m = 1 (m = 0) or ±√2 with the phase, m = 0..=l_max.
     pub sigma: &'a [C],
+    /// Whether σ_m carries the Condon–Shortley phase (the row kernel forms σ_m itself).
+    pub cs_phase: bool,
 }
 
 #[inline(always)]

@@ -343,13 +343,13 @@ impl<T: Real> ShEval<T> {
         let with_grad = grads.is_some();
         match &self.engine {
             Engine::Native(q, sigma) => {
-                let t = LaneTables { q, sigma };
+                let t = LaneTables { q, sigma, cs_phase: self.cs_phase };
                 let mut s = LaneScratch::<T>::new(l_max, with_grad);
                 let f = |i: usize| point(start + i);
                 pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
             }
             Engine::Wide(q, sigma) => {
-                let t = LaneTables { q, sigma };
+                let t = LaneTables { q, sigma, cs_phase: self.cs_phase };
                 let mut s = LaneScratch::<f64>::new(l_max, with_grad);
                 let f = |i: usize| {
                     let p = point(start + i);
@@ -401,7 +401,7 @@ impl<C: Real, O: Real, F: Fn(usize) -> [C; 3]> pulp::WithSimd for LaneJob<'_, C,
             let mut rs = rows::RowScratch::<C>::new(l_max);
             let n = count(l_max);
             let mut wide = (vec![C::zero(); n], vec![C::zero(); if grads.is_some() { 3 * n } else { 0 }]);
-            let cs = t.sigma.get(1).is_some_and(|s| *s < C::zero());
+            let cs = t.cs_phase;
             rows::run_points(t.q, l_max, cs, point, vals, grads, &mut rs, &mut wide, streaming);
             return;
         }
