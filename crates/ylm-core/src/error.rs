@@ -38,6 +38,16 @@ pub enum CoreError {
     /// A parameter had an invalid value.
     #[error("invalid argument {name}: {message}")]
     InvalidArgument { name: &'static str, message: String },
+    /// A Gram or normal matrix was not numerically positive definite: the basis functions
+    /// (or the columns of a design matrix) are linearly dependent to working precision.
+    #[error("{what} is not positive definite to working precision (pivot {pivot} of {n} is {value:e}); {hint}")]
+    NotPositiveDefinite { what: &'static str, pivot: usize, n: usize, value: f64, hint: &'static str },
+    /// A least-squares problem had fewer independent equations than unknowns.
+    #[error("least-squares problem is rank deficient: numerical rank {rank} < {n} unknowns (relative threshold {threshold:e}); {hint}")]
+    RankDeficient { rank: usize, n: usize, threshold: f64, hint: &'static str },
+    /// A user-supplied function failed or returned something unusable.
+    #[error("the function {0}")]
+    FunctionFailed(String),
 }
 
 /// The core's result type.

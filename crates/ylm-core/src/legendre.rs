@@ -257,3 +257,26 @@ pub fn plm_column(m: usize, l_max: usize, theta: &[f64]) -> Vec<f64> {
     }
     out
 }
+
+/// As [`plm_column`], at $z = \cos\theta$ given directly (so $\sin\theta = \sqrt{(1-z)(1+z)}$
+/// keeps full relative accuracy near the poles).
+///
+/// # Shapes
+/// `z`: (N,), each in \[-1, 1\]; returns (N, l_max - m + 1), row-major, column `j` is `l = m + j`.
+pub fn plm_column_z(m: usize, l_max: usize, z: &[f64]) -> Vec<f64> {
+    let width = l_max + 1 - m;
+    let t = SqrtTables::new(l_max);
+    let qmm = qmm_seeds(m);
+    let mut out = vec![0.0; z.len() * width];
+    let mut col = vec![0.0; l_max + 1];
+    for (row, &z) in out.chunks_mut(width).zip(z) {
+        let rho = ((1.0 - z) * (1.0 + z)).max(0.0).sqrt();
+        let mut s = Scaled::new(qmm[0]);
+        for k in 1..=m {
+            s.mul(rho * qmm[k] / qmm[k - 1]);
+        }
+        scaled_column(m, l_max, z, s, &t, &mut col);
+        row.copy_from_slice(&col[m..=l_max]);
+    }
+    out
+}

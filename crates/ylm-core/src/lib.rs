@@ -13,6 +13,7 @@
 //! assert!((y[0] - 0.5 / std::f64::consts::PI.sqrt()).abs() < 1e-16);
 //! ```
 
+pub mod basis;
 pub mod error;
 pub mod index;
 pub mod legendre;
