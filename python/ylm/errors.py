@@ -15,6 +15,11 @@ __all__ = [
     "DirectionError",
     "IndexError_",
     "ArgumentError",
+    "LinAlgError",
+    "FunctionError",
+    "YlmWarning",
+    "AccuracyWarning",
+    "ConditioningWarning",
 ]
 
 
@@ -44,3 +49,25 @@ class IndexError_(YlmError, IndexError):
 
 class ArgumentError(YlmError, ValueError):
     """Another argument had an invalid value."""
+
+
+class LinAlgError(YlmError, ValueError):
+    """A linear system could not be solved reliably: a Gram or normal matrix that is not
+    positive definite to working precision, or a rank-deficient least-squares problem."""
+
+
+class FunctionError(YlmError, ValueError):
+    """A user-supplied function raised, or returned the wrong shape or a non-finite value.
+    The original exception, if any, is the ``__cause__``."""
+
+
+class YlmWarning(UserWarning):
+    """Base class of ylm's warnings."""
+
+
+class AccuracyWarning(YlmWarning):
+    """An adaptive quadrature stopped at its finest level before meeting the tolerance."""
+
+
+class ConditioningWarning(YlmWarning):
+    """A matrix was so ill-conditioned that the result may have lost many digits."""

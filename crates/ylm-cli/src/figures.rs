@@ -166,6 +166,7 @@ pub fn demo(dir: &Path) -> Result<(), String> {
             worst = worst.max((g - if i == j { 1.0 } else { 0.0 }).abs());
         }
     }
+    let approx_html = approximation_section(dir)?;
     let html = format!(
         r#"<!doctype html>
 <html><head><meta charset="utf-8"><title>ylm demo</title>
@@ -185,6 +186,7 @@ colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
 <h2>Orthonormality, checked now</h2>
 <p>Gram matrix of all {n} harmonics up to l = {lq} under Gauss–Legendre × uniform-φ quadrature
 ({nq} directions, exact at this degree): max |G − I| = {worst:.2e}.</p>
+{approx_html}
 </body></html>
 "#,
         version = env!("CARGO_PKG_VERSION"),
@@ -194,4 +196,67 @@ colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
     println!("wrote {}", dir.join("index.html").display());
     println!("orthonormality to l = {lq}: max |G - I| = {worst:.2e}");
     Ok(())
+}
+
+/// The demo's function-approximation section: G(x) = sin(3x)·e^(−x) on [0, 2] in each 1D
+/// basis (figures as SVG files), and a table and plot of the L2 error against n.
+fn approximation_section(dir: &Path) -> Result<String, String> {
+    use crate::approx::{approximate, figure, make_space, write_figure, BasisKind};
+    use crate::chart::{palette, Figure, Panel, Series};
+    let src = "sin(3*x)*exp(-x)";
+    let expr = crate::expr::Expr::parse(src, &["x"]).map_err(|e| e.to_string())?;
+    let kinds = [BasisKind::Box, BasisKind::Tent, BasisKind::Bspline, BasisKind::Legendre, BasisKind::Chebyshev];
+    let mut figs = String::new();
+    for kind in kinds {
+        let ap = approximate(make_space(kind, 8, 0.0, 2.0, 0)?, &expr)?;
+        let name = format!("approx_{}.svg", format!("{kind:?}").to_lowercase());
+        let title = format!("{} basis, n = 8: L2 error {:.3e}", kind.label(), ap.absolute);
+        write_figure(&figure(&ap, &expr, src, &title, 760, 480)?, &dir.join(&name))?;
+        figs.push_str(&format!("<figure><img src=\"{name}\" alt=\"{} approximation\"></figure>\n", kind.label()));
+    }
+    let ns = [4i64, 6, 8, 12, 16, 24, 32];
+    let mut rows = String::new();
+    let mut series = Vec::new();
+    for (k, kind) in kinds.into_iter().enumerate() {
+        let mut errs = Vec::new();
+        for &n in &ns {
+            errs.push(approximate(make_space(kind, n, 0.0, 2.0, 0)?, &expr)?.relative);
+        }
+        rows.push_str(&format!(
+            "<tr><td>{}</td>{}</tr>\n",
+            kind.label(),
+            errs.iter().map(|e| format!("<td>{e:.2e}</td>")).collect::<String>()
+        ));
+        series.push(Series {
+            label: kind.label().into(),
+            x: ns.iter().map(|&n| n as f64).collect(),
+            y: errs.iter().map(|e| e.max(1e-17).log10()).collect(),
+            color: palette(k),
+            width: 1.8,
+            dashed: false,
+        });
+    }
+    let conv = Figure {
+        width: 760,
+        height: 420,
+        title: "relative L2 error against n (log10)".into(),
+        panels: vec![Panel { title: String::new(), x_label: "n".into(), y_label: "log10 relative error".into(), series, y_range: None, height_weight: 1.0 }],
+    };
+    write_figure(&conv, &dir.join("approx_convergence.svg"))?;
+    let header: String = ns.iter().map(|n| format!("<th>n = {n}</th>")).collect();
+    Ok(format!(
+        r#"<h2>Function approximation in a basis</h2>
+<p>G(x) = sin(3x)·e<sup>−x</sup> on [0, 2] approximated as Σ c<sub>i</sub>B<sub>i</sub>(x): the coefficients minimise
+the L2 error by solving the Gram system B c = b with B<sub>ij</sub> = ⟨B<sub>i</sub>|B<sub>j</sub>⟩ and b<sub>i</sub> = ⟨G|B<sub>i</sub>⟩
+(for the orthonormal Legendre basis, c = b). Grey: the scaled basis functions c<sub>i</sub>B<sub>i</sub>, which sum to the
+dashed approximation; the panel below is the error. Reproduce with
+<code>ylm approx --basis tent --n 8 --function "{src}" --domain 0,2 -o approx.png</code>.</p>
+{figs}<h3>Relative L2 error against the number of basis functions</h3>
+<table border="1" cellpadding="4" style="border-collapse:collapse"><tr><th>basis</th>{header}</tr>
+{rows}</table>
+<img src="approx_convergence.svg" alt="convergence">
+<p>Piecewise bases converge algebraically (box ~ n<sup>−1</sup>, tent ~ n<sup>−2</sup>, cubic B-spline ~ n<sup>−4</sup>);
+the polynomial bases converge faster than any power of n for this smooth G, until rounding (~10<sup>−15</sup>).</p>
+"#
+    ))
 }

@@ -1,6 +1,11 @@
 //! `ylm`, the command-line tool. One subcommand per verb; each parses its arguments,
 //! calls the core, and writes its output atomically (a temporary file, then a rename).
 
+mod approx;
+#[allow(dead_code)] // a general chart module; its whole API is unit-tested
+mod chart;
+#[allow(dead_code)] // a general expression module; its whole API is unit-tested
+mod expr;
 mod figures;
 mod output;
 
@@ -36,6 +41,30 @@ enum Command {
         #[arg(long)]
         no_cs_phase: bool,
     },
+    /// Approximate a function of x in a basis (best L2 fit through the Gram system), print
+    /// the coefficients and the L2 error, and draw G, the approximation, the scaled basis
+    /// functions and the error.
+    Approx {
+        /// The basis.
+        #[arg(long, value_enum, default_value_t = approx::BasisKind::Tent)]
+        basis: approx::BasisKind,
+        /// Number of basis functions.
+        #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
+        n: i64,
+        /// The function of x: + - * / ^, parentheses, pi, e, and sin cos tan exp ln log10
+        /// sqrt abs ... (read by a small safe parser, never evaluated as code).
+        #[arg(long, default_value = "sin(3*x)*exp(-x)")]
+        function: String,
+        /// The interval a,b.
+        #[arg(long, default_value = "0,2", allow_hyphen_values = true)]
+        domain: String,
+        /// Order m of the associated Legendre basis.
+        #[arg(long, default_value_t = 0)]
+        m: i64,
+        /// Output figure (.png or .svg).
+        #[arg(short, long, default_value = "approx.png")]
+        output: PathBuf,
+    },
     /// Run the demo on embedded defaults (no download) and write an HTML report.
     Demo {
         /// Output directory.
@@ -52,6 +81,7 @@ fn main() -> ExitCode {
                 println!("wrote {}", output.display());
             })
         }
+        Command::Approx { basis, n, function, domain, m, output } => approx::run(basis, n, &function, &domain, m, &output),
         Command::Demo { output } => figures::demo(&output),
     };
     match result {

@@ -226,16 +226,17 @@ fn fit_equals_project_on_orthonormal_bases() {
 #[test]
 fn error_falls_with_n_and_matches_brute_force() {
     let g = |x: f64| (3.0 * x).sin() * (-x).exp();
+    // Nested spaces only (halved cells, growing degree): there the best error cannot rise.
     let mk: Vec<Box<dyn Fn(i64) -> Space>> = vec![
-        Box::new(|n| Space::new(Tent::uniform(n, 0.0, 2.0).unwrap())),
-        Box::new(|n| Space::new(BoxBasis::uniform(n, 0.0, 2.0).unwrap())),
-        Box::new(|n| Space::new(Legendre::new(n, 0.0, 2.0).unwrap())),
-        Box::new(|n| Space::new(Chebyshev::new(n, 0.0, 2.0).unwrap())),
-        Box::new(|n| Space::new(BSpline::uniform(n.max(4), 0.0, 2.0).unwrap())),
+        Box::new(|k| Space::new(Tent::uniform((1 << k) + 1, 0.0, 2.0).unwrap())),
+        Box::new(|k| Space::new(BoxBasis::uniform(1 << k, 0.0, 2.0).unwrap())),
+        Box::new(|k| Space::new(Legendre::new(2 * k, 0.0, 2.0).unwrap())),
+        Box::new(|k| Space::new(Chebyshev::new(2 * k, 0.0, 2.0).unwrap())),
+        Box::new(|k| Space::new(BSpline::uniform((1 << k) + 3, 0.0, 2.0).unwrap())),
     ];
     for make in mk {
         let mut last = f64::INFINITY;
-        for n in [4, 6, 8, 12, 16] {
+        for n in 1..=5 {
             let s = make(n);
             let c = s.fit_fn(&mut |p: &[f64]| Ok(p.iter().map(|&x| g(x)).collect()), Tolerance::default(), T1).unwrap();
             let e = s.l2_error_fn(&mut |p: &[f64]| Ok(p.iter().map(|&x| g(x)).collect()), &c.values, 1, Tolerance::default(), T1).unwrap();

@@ -24,6 +24,8 @@ pub(crate) fn to_py(py: Python<'_>, e: CoreError) -> PyErr {
         CoreError::ZeroDirection { .. } | CoreError::NonFinite { .. } => "DirectionError",
         CoreError::InvalidIndex(_) => "IndexError_",
         CoreError::InvalidArgument { .. } => "ArgumentError",
+        CoreError::NotPositiveDefinite { .. } | CoreError::RankDeficient { .. } => "LinAlgError",
+        CoreError::FunctionFailed(_) => "FunctionError",
     };
     raise(py, class, e.to_string())
 }

@@ -4,6 +4,7 @@
 //! inside [`compute`] (the one place that releases the GIL and converts errors), and
 //! returns. There is no maths here; see `crates/ylm-core`.
 
+mod basis;
 mod errors;
 mod sh;
 
@@ -13,6 +14,7 @@ use pyo3::prelude::*;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     sh::register(m)?;
+    basis::register(m)?;
     Ok(())
 }
 
