@@ -29,7 +29,11 @@ G = lambda x: np.sin(3 * x) * np.exp(-x)  # noqa: E731  the issue's example func
 
 
 def quad(f, a, b, points=None):
-    v, err = scipy.integrate.quad(f, a, b, points=points, limit=2000, epsabs=1e-15, epsrel=1e-12)
+    # Integrals that are exactly zero (orthogonal pairs) cannot meet a relative tolerance;
+    # quad then warns. The comparisons below are absolute, so the warning is noise.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.integrate.IntegrationWarning)
+        v, err = scipy.integrate.quad(f, a, b, points=points, limit=2000, epsabs=1e-15, epsrel=1e-12)
     return v
 
 
@@ -270,6 +274,17 @@ class TestLeastSquares:
             b.fit(x**2, x=x)
         c = b.fit(x**2, x=x, reg=1e-6)
         assert np.all(np.isfinite(c))
+
+    def test_ill_conditioned_warns_and_rank_deficient_raises(self):
+        b = yb.Legendre(14, domain=(0, 1))
+        x = np.linspace(0, 0.3, 300)  # samples on a third of the domain: κ ≈ 1e13
+        with pytest.warns(ylm.errors.ConditioningWarning, match="condition number"):
+            r = b.fit(np.sin(x), x=x, full_output=True)
+        assert r.method == "qr" and r.condition_number > 1e12
+        # still an accurate fit where the data is (the residual is tiny), not garbage
+        assert np.max(np.abs(b.synthesis(r.coeffs, x) - np.sin(x))) < 1e-10
+        with pytest.raises(LinAlgError, match="rank 14 < 30"):
+            yb.Legendre(30, domain=(0, 1)).fit(np.sin(x / 6), x=x / 6)
 
     def test_sphere_scattered_fit(self):
         b = yb.SphericalHarmonics(5)

@@ -1,6 +1,6 @@
 # Type stubs of the Rust extension ylm._native; checked against the binary by
 # `python -m mypy.stubtest ylm._native` in scripts/test.sh.
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, final
 
 import numpy as np
 
@@ -31,6 +31,7 @@ def sh_eval_angles_into(
 ) -> None: ...
 def plm_column(m: int, l_max: int, theta: np.ndarray) -> np.ndarray: ...
 
+@final
 class Space:
     @staticmethod
     def tent_uniform(n: int, a: float, b: float) -> Space: ...

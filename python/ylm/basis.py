@@ -304,7 +304,7 @@ class Basis:
 
     def _warn_condition(self, cond: float, what: str) -> None:
         if cond > CONDITION_WARN:
-            warnings.warn(f"{what} has condition number {cond:.3g}; the coefficients may have lost many digits", ConditioningWarning, stacklevel=3)
+            warnings.warn(f"{what} has condition number {cond:.3g}; the coefficients may have lost many digits", ConditioningWarning, stacklevel=4)
 
     # -- coefficients --------------------------------------------------------------------
     def _callable(self, f: Callable[..., Any], kind: str, rtol: float, atol: float, threads: Optional[int]) -> FitResult:

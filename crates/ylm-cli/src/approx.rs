@@ -151,6 +151,9 @@ pub fn write_figure(fig: &Figure, path: &Path) -> Result<(), String> {
 
 /// `ylm approx`.
 pub fn run(kind: BasisKind, n: i64, function: &str, domain: &str, m: i64, output: &Path) -> Result<(), String> {
+    if !matches!(output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(), Some("png" | "svg")) {
+        return Err(format!("{}: the output must end in .png or .svg", output.display()));
+    }
     let expr = Expr::parse(function, &["x"]).map_err(|e| format!("--function: {e}"))?;
     let (a, b) = parse_domain(domain)?;
     let space = make_space(kind, n, a, b, m)?;
