@@ -15,12 +15,14 @@
 
 pub mod basis;
 pub mod error;
+pub mod grid;
 pub mod index;
 pub mod legendre;
 pub mod parallel;
 pub mod quadrature;
 pub mod real;
 pub mod sh;
+pub mod sht;
 
 pub use error::{CoreError, Result};
 pub use index::{count, index, lm};
