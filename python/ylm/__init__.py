@@ -7,6 +7,12 @@ ylm.sh
 ylm.basis
     Function approximation in a basis (tent, box, B-spline, Legendre, Chebyshev,
     associated Legendre, spherical harmonics): Gram matrices, fit, project, errors.
+ylm.grid
+    Sphere grids with exact quadrature weights (Gauss–Legendre, equiangular, equirect,
+    HEALPix) and point sets (Fibonacci, stratified Monte Carlo).
+ylm.sht
+    Fast transforms (analysis, synthesis, adjoint), projection, fitting, spectra; the main
+    functions are re-exported here: ``ylm.analysis``, ``ylm.synthesis``, ``ylm.fit``, ...
 ylm.plot
     The lecture's pictures (matplotlib, imported on use).
 ylm.errors
@@ -15,8 +21,33 @@ ylm.errors
 Conventions are written in docs/CONVENTIONS.md.
 """
 
-from . import basis, errors, sh
+from . import basis, errors, grid, sh, sht
+from .sht import (
+    ShtPlan,
+    adjoint_synthesis,
+    analysis,
+    bands_needed,
+    fit,
+    power_spectrum,
+    project,
+    synthesis,
+    truncation_error,
+)
 from ._native import __version__
 from .errors import YlmError
 
-__all__ = ["sh", "basis", "errors", "YlmError", "__version__"]
+__all__ = [
+    "sh",
+    "basis",
+    "grid",
+    "sht",
+    "ShtPlan",
+    "analysis",
+    "synthesis",
+    "adjoint_synthesis",
+    "project",
+    "fit",
+    "power_spectrum",
+    "truncation_error",
+    "bands_needed",
+    "errors", "YlmError", "__version__"]

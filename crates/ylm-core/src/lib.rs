@@ -23,6 +23,7 @@ pub mod quadrature;
 pub mod real;
 pub mod sh;
 pub mod sht;
+pub mod spectrum;
 
 pub use error::{CoreError, Result};
 pub use index::{count, index, lm};

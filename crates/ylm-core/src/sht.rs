@@ -257,33 +257,7 @@ impl ShtPlan {
         install(threads, || {
             // step 1: Legendre transforms, chunks of M_CHUNK columns
             fm.par_chunks_mut(M_CHUNK * per_m).enumerate().for_each(|(chunk, out)| {
-                let m0 = chunk * M_CHUNK;
-                let mut a = Vec::new();
-                let mut ab = Vec::new();
-                let mut cre = Vec::new();
-                let mut cim = Vec::new();
-                let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
-                for (dm, col) in out.chunks_mut(per_m).enumerate() {
-                    let m = m0 + dm;
-                    self.column_coeffs(m, &mut a, &mut ab);
-                    let s = self.scale(m);
-                    cre.clear();
-                    cim.clear();
-                    for l in m..=l_max {
-                        for k in 0..c {
-                            cre.push(s * coeffs[(l * (l + 1) + m) * c + k]);
-                            cim.push(if m > 0 { s * coeffs[(l * (l + 1) - m) * c + k] } else { 0.0 });
-                        }
-                    }
-                    for (bi, sd) in seeds.iter_mut().enumerate() {
-                        self.advance_seeds(sd, bi * W, m);
-                        let b0 = bi * W;
-                        if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
-                            continue;
-                        }
-                        self.synth_block(m, b0, sd, &a, &ab, &cre, &cim, c, col);
-                    }
-                }
+                pulp::Arch::new().dispatch(SynthChunk { plan: self, chunk, out, coeffs, c });
             });
         });
         // step 2: one real FFT per ring
@@ -291,7 +265,41 @@ impl ShtPlan {
         Ok(())
     }
 
+    /// Step 1 of synthesis for the columns m0..m0+16 (`out`: their Fourier coefficients).
+    #[inline(always)]
+    fn synth_chunk(&self, chunk: usize, out: &mut [f64], coeffs: &[f64], c: usize) {
+        let (l_max, per_m) = (self.l_max, self.grid.n_rings() * c * 2);
+        let m0 = chunk * M_CHUNK;
+        let mut a = Vec::new();
+        let mut ab = Vec::new();
+        let mut cre = Vec::new();
+        let mut cim = Vec::new();
+        let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
+        for (dm, col) in out.chunks_mut(per_m).enumerate() {
+            let m = m0 + dm;
+            self.column_coeffs(m, &mut a, &mut ab);
+            let s = self.scale(m);
+            cre.clear();
+            cim.clear();
+            for l in m..=l_max {
+                for k in 0..c {
+                    cre.push(s * coeffs[(l * (l + 1) + m) * c + k]);
+                    cim.push(if m > 0 { s * coeffs[(l * (l + 1) - m) * c + k] } else { 0.0 });
+                }
+            }
+            for (bi, sd) in seeds.iter_mut().enumerate() {
+                self.advance_seeds(sd, bi * W, m);
+                let b0 = bi * W;
+                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
+                    continue;
+                }
+                self.synth_block(m, b0, sd, &a, &ab, &cre, &cim, c, col);
+            }
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn synth_block(&self, m: usize, b0: usize, seeds: &[Scaled; W], a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], c: usize, col: &mut [f64]) {
         let l_max = self.l_max;
         let mut z = [0.0; W];
@@ -348,6 +356,16 @@ impl ShtPlan {
             }
         }
         // phase B: all lanes together
+        if c == 1 {
+            let r = synth_lanes_c1(m, l_start, l_max, a, ab, cre, cim, &z, p1, p2);
+            for (q, v) in r.iter().enumerate() {
+                for w in 0..W {
+                    acc[q][w] += v[w];
+                }
+            }
+            self.store_synth(b0, &acc, c, col);
+            return;
+        }
         let mut l = l_start;
         while l <= l_max {
             let par = (l - m) & 1;
@@ -365,7 +383,7 @@ impl ShtPlan {
             if l == l_max {
                 break;
             }
-            let (al, abl) = if l + 1 == m + 1 { (a[1], 0.0) } else { (a[l + 1 - m], ab[l + 1 - m]) };
+            let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
             for w in 0..W {
                 let q = al * (z[w] * p1[w]) - abl * p2[w];
                 p2[w] = p1[w];
@@ -508,33 +526,7 @@ impl ShtPlan {
         let columns: Vec<Vec<f64>> = install(threads, || {
             (0..n_chunks)
                 .into_par_iter()
-                .map(|chunk| {
-                    let m0 = chunk * M_CHUNK;
-                    let m1 = (m0 + M_CHUNK).min(l_max + 1);
-                    let mut out = Vec::new();
-                    let mut a = Vec::new();
-                    let mut ab = Vec::new();
-                    let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
-                    for m in m0..m1 {
-                        self.column_coeffs(m, &mut a, &mut ab);
-                        let len = (l_max + 1 - m) * c;
-                        let start = out.len();
-                        out.resize(start + 2 * len, 0.0);
-                        let (cre, cim) = out[start..].split_at_mut(len);
-                        for (bi, sd) in seeds.iter_mut().enumerate() {
-                            self.advance_seeds(sd, bi * W, m);
-                            let b0 = bi * W;
-                            if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
-                                continue;
-                            }
-                            self.anal_block(m, b0, sd, &a, &ab, &g, per_r, c, cre, cim);
-                        }
-                        let s = self.scale(m);
-                        cre.iter_mut().for_each(|v| *v *= s);
-                        cim.iter_mut().for_each(|v| *v *= s);
-                    }
-                    out
-                })
+                .map(|chunk| pulp::Arch::new().dispatch(AnalChunk { plan: self, chunk, g: &g, per_r, c }))
                 .collect()
         });
         // scatter columns into the flat index l(l+1) ± m
@@ -557,8 +549,53 @@ impl ShtPlan {
         Ok(())
     }
 
+    /// Step 2 of analysis for the columns m0..m0+16: (cre, cim) per m, concatenated.
+    #[inline(always)]
+    fn anal_chunk(&self, chunk: usize, g: &[f64], per_r: usize, c: usize) -> Vec<f64> {
+        let l_max = self.l_max;
+        let m0 = chunk * M_CHUNK;
+        let m1 = (m0 + M_CHUNK).min(l_max + 1);
+        let mut out = Vec::new();
+        let mut a = Vec::new();
+        let mut ab = Vec::new();
+        let mut part = Vec::new();
+        let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
+        for m in m0..m1 {
+            self.column_coeffs(m, &mut a, &mut ab);
+            let len = (l_max + 1 - m) * c;
+            let start = out.len();
+            out.resize(start + 2 * len, 0.0);
+            let (cre, cim) = out[start..].split_at_mut(len);
+            // lane-wise partial sums for c == 1, reduced once per column
+            part.clear();
+            if c == 1 {
+                part.resize(2 * W * (l_max + 1 - m), 0.0);
+            }
+            for (bi, sd) in seeds.iter_mut().enumerate() {
+                self.advance_seeds(sd, bi * W, m);
+                let b0 = bi * W;
+                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
+                    continue;
+                }
+                self.anal_block(m, b0, sd, &a, &ab, g, per_r, c, cre, cim, &mut part);
+            }
+            if c == 1 {
+                for (j, v) in part.chunks_exact(2 * W).enumerate() {
+                    let (r, i) = v.split_at(W);
+                    cre[j] += hsum(r.try_into().unwrap());
+                    cim[j] += hsum(i.try_into().unwrap());
+                }
+            }
+            let s = self.scale(m);
+            cre.iter_mut().for_each(|v| *v *= s);
+            cim.iter_mut().for_each(|v| *v *= s);
+        }
+        out
+    }
+
     #[allow(clippy::too_many_arguments)]
-    fn anal_block(&self, m: usize, b0: usize, seeds: &[Scaled; W], a: &[f64], ab: &[f64], g: &[f64], per_r: usize, c: usize, cre: &mut [f64], cim: &mut [f64]) {
+    #[inline(always)]
+    fn anal_block(&self, m: usize, b0: usize, seeds: &[Scaled; W], a: &[f64], ab: &[f64], g: &[f64], per_r: usize, c: usize, cre: &mut [f64], cim: &mut [f64], part: &mut [f64]) {
         let l_max = self.l_max;
         let mut z = [0.0; W];
         // inputs [parity][re/im][k][w]: even = north + south, odd = north - south
@@ -625,6 +662,10 @@ impl ShtPlan {
                 p1[w] = seeds[w].mant;
             }
         }
+        if c == 1 {
+            anal_lanes_c1(m, l_start, l_max, a, ab, &x, &z, p1, p2, part);
+            return;
+        }
         let mut l = l_start;
         while l <= l_max {
             let par = (l - m) & 1;
@@ -644,7 +685,7 @@ impl ShtPlan {
             if l == l_max {
                 break;
             }
-            let (al, abl) = if l + 1 == m + 1 { (a[1], 0.0) } else { (a[l + 1 - m], ab[l + 1 - m]) };
+            let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
             for w in 0..W {
                 let q = al * (z[w] * p1[w]) - abl * p2[w];
                 p2[w] = p1[w];
@@ -652,6 +693,138 @@ impl ShtPlan {
             }
             l += 1;
         }
+    }
+}
+
+/// Phase B of synthesis for one channel: the recurrence on W lanes with l unrolled by two
+/// (even l − m, then odd), accumulators in registers. Returns [even re, even im, odd re,
+/// odd im] lane sums.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W]) -> [[f64; W]; 4] {
+    let (mut er, mut ei, mut or, mut oi) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
+    let mut l = l_start;
+    macro_rules! step {
+        ($l:expr) => {{
+            let (al, abl) = (a[$l - m], ab[$l - m]);
+            for w in 0..W {
+                let q = al * (z[w] * p1[w]) - abl * p2[w];
+                p2[w] = p1[w];
+                p1[w] = q;
+            }
+        }};
+    }
+    macro_rules! acc {
+        ($r:ident, $i:ident, $l:expr) => {{
+            let (vr, vi) = (cre[$l - m], cim[$l - m]);
+            for w in 0..W {
+                $r[w] += p1[w] * vr;
+                $i[w] += p1[w] * vi;
+            }
+        }};
+    }
+    if (l - m) & 1 == 1 {
+        acc!(or, oi, l);
+        if l == l_max {
+            return [er, ei, or, oi];
+        }
+        step!(l + 1);
+        l += 1;
+    }
+    while l + 1 <= l_max {
+        acc!(er, ei, l);
+        step!(l + 1);
+        acc!(or, oi, l + 1);
+        if l + 2 <= l_max {
+            step!(l + 2);
+        }
+        l += 2;
+    }
+    if l == l_max {
+        acc!(er, ei, l);
+    }
+    [er, ei, or, oi]
+}
+
+/// Phase B of analysis for one channel: lane-wise partial sums `part[(l−m)][re/im][w]`
+/// (reduced once per column by the caller, in a fixed order).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W], part: &mut [f64]) {
+    let (xer, xei, xor, xoi) = (x[0], x[1], x[2], x[3]);
+    let mut l = l_start;
+    macro_rules! step {
+        ($l:expr) => {{
+            let (al, abl) = (a[$l - m], ab[$l - m]);
+            for w in 0..W {
+                let q = al * (z[w] * p1[w]) - abl * p2[w];
+                p2[w] = p1[w];
+                p1[w] = q;
+            }
+        }};
+    }
+    macro_rules! acc {
+        ($xr:ident, $xi:ident, $l:expr) => {{
+            let o = ($l - m) * 2 * W;
+            let (pr, pi) = part[o..o + 2 * W].split_at_mut(W);
+            for w in 0..W {
+                pr[w] += p1[w] * $xr[w];
+                pi[w] += p1[w] * $xi[w];
+            }
+        }};
+    }
+    if (l - m) & 1 == 1 {
+        acc!(xor, xoi, l);
+        if l == l_max {
+            return;
+        }
+        step!(l + 1);
+        l += 1;
+    }
+    while l + 1 <= l_max {
+        acc!(xer, xei, l);
+        step!(l + 1);
+        acc!(xor, xoi, l + 1);
+        if l + 2 <= l_max {
+            step!(l + 2);
+        }
+        l += 2;
+    }
+    if l == l_max {
+        acc!(xer, xei, l);
+    }
+}
+
+/// pulp entry points: the chunk bodies compiled for the best SIMD level of the machine.
+struct SynthChunk<'a> {
+    plan: &'a ShtPlan,
+    chunk: usize,
+    out: &'a mut [f64],
+    coeffs: &'a [f64],
+    c: usize,
+}
+
+impl pulp::WithSimd for SynthChunk<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.plan.synth_chunk(self.chunk, self.out, self.coeffs, self.c)
+    }
+}
+
+struct AnalChunk<'a> {
+    plan: &'a ShtPlan,
+    chunk: usize,
+    g: &'a [f64],
+    per_r: usize,
+    c: usize,
+}
+
+impl pulp::WithSimd for AnalChunk<'_> {
+    type Output = Vec<f64>;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f64> {
+        self.plan.anal_chunk(self.chunk, self.g, self.per_r, self.c)
     }
 }
 

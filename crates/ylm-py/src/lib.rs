@@ -7,6 +7,7 @@
 mod basis;
 mod errors;
 mod sh;
+mod sht;
 
 use pyo3::prelude::*;
 
@@ -15,6 +16,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     sh::register(m)?;
     basis::register(m)?;
+    sht::register(m)?;
     Ok(())
 }
 
