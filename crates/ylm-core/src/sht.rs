@@ -308,6 +308,11 @@ impl ShtPlan {
                 z[w] = self.z[b0 + w];
             }
         }
+        if c == 1 {
+            let acc = synth_c1(m, l_max, a, ab, cre, cim, &z, seeds);
+            self.store_synth(b0, &acc, c, col);
+            return;
+        }
         // accumulators [parity][re/im][k][w]
         let mut acc = vec![[0.0f64; W]; 4 * c];
         // phase A: lanes whose seed is not yet representable, one by one
@@ -623,6 +628,10 @@ impl ShtPlan {
                 x[3 * c + k][w] = nim - sim;
             }
         }
+        if c == 1 {
+            anal_c1(m, l_max, a, ab, &x, &z, seeds, part);
+            return;
+        }
         let mut p1 = [0.0; W];
         let mut p2 = [0.0; W];
         let mut l_start = m;
@@ -704,11 +713,12 @@ impl ShtPlan {
 fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W]) -> [[f64; W]; 4] {
     let (mut er, mut ei, mut or, mut oi) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
     let mut l = l_start;
+    // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
     macro_rules! step {
         ($l:expr) => {{
             let (al, abl) = (a[$l - m], ab[$l - m]);
             for w in 0..W {
-                let q = al * (z[w] * p1[w]) - abl * p2[w];
+                let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
                 p2[w] = p1[w];
                 p1[w] = q;
             }
@@ -718,8 +728,8 @@ fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64],
         ($r:ident, $i:ident, $l:expr) => {{
             let (vr, vi) = (cre[$l - m], cim[$l - m]);
             for w in 0..W {
-                $r[w] += p1[w] * vr;
-                $i[w] += p1[w] * vi;
+                $r[w] = p1[w].mul_add(vr, $r[w]);
+                $i[w] = p1[w].mul_add(vi, $i[w]);
             }
         }};
     }
@@ -753,11 +763,12 @@ fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64],
 fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W], part: &mut [f64]) {
     let (xer, xei, xor, xoi) = (x[0], x[1], x[2], x[3]);
     let mut l = l_start;
+    // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
     macro_rules! step {
         ($l:expr) => {{
             let (al, abl) = (a[$l - m], ab[$l - m]);
             for w in 0..W {
-                let q = al * (z[w] * p1[w]) - abl * p2[w];
+                let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
                 p2[w] = p1[w];
                 p1[w] = q;
             }
@@ -768,8 +779,8 @@ fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], 
             let o = ($l - m) * 2 * W;
             let (pr, pi) = part[o..o + 2 * W].split_at_mut(W);
             for w in 0..W {
-                pr[w] += p1[w] * $xr[w];
-                pi[w] += p1[w] * $xi[w];
+                pr[w] = p1[w].mul_add($xr[w], pr[w]);
+                pi[w] = p1[w].mul_add($xi[w], pi[w]);
             }
         }};
     }
@@ -792,6 +803,124 @@ fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], 
     }
     if l == l_max {
         acc!(xer, xei, l);
+    }
+}
+
+/// Lanes whose values are below 2^-150 carry a binary exponent (in steps of 2^300) and do
+/// not contribute; this runs the recurrence on all W lanes at once until every lane is
+/// representable, checking for rescaling every 4 degrees (the recurrence grows by at most
+/// ~√(2m+3) per step, far inside the 2^873 of headroom). Returns the degree reached and the
+/// state (P at it, P before it).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn scaled_lanes(
+    m: usize,
+    l_max: usize,
+    a: &[f64],
+    ab: &[f64],
+    z: &[f64; W],
+    seeds: &[Scaled; W],
+    mut visit: impl FnMut(usize, &[f64; W]),
+) -> Option<(usize, [f64; W], [f64; W])> {
+    let mut p1 = [0.0; W];
+    let mut p2 = [0.0; W];
+    let mut e = [0i32; W];
+    let mut mask = [0.0; W];
+    for w in 0..W {
+        p1[w] = seeds[w].mant;
+        e[w] = seeds[w].exp;
+        mask[w] = if e[w] == 0 { 1.0 } else { 0.0 };
+    }
+    let mut l = m;
+    let down = 2f64.powi(-300);
+    loop {
+        if e.iter().all(|&x| x == 0) {
+            return Some((l, p1, p2));
+        }
+        let mut v = [0.0; W];
+        for w in 0..W {
+            v[w] = p1[w] * mask[w];
+        }
+        visit(l, &v);
+        if l == l_max {
+            return None;
+        }
+        let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
+        for w in 0..W {
+            let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
+            p2[w] = p1[w];
+            p1[w] = q;
+        }
+        l += 1;
+        if (l - m) % 4 == 0 {
+            for w in 0..W {
+                if e[w] < 0 && p1[w].abs() > 1.427_247_692_705_959_9e45 {
+                    p1[w] *= down;
+                    p2[w] *= down;
+                    e[w] += 1;
+                    if e[w] == 0 {
+                        mask[w] = 1.0;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Synthesis of one channel on W lanes: [even re, even im, odd re, odd im] lane sums.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn synth_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], z: &[f64; W], seeds: &[Scaled; W]) -> Vec<[f64; W]> {
+    let mut acc = vec![[0.0; W]; 4];
+    let start = if seeds.iter().all(|s| s.exp == 0) {
+        let mut p1 = [0.0; W];
+        for w in 0..W {
+            p1[w] = seeds[w].mant;
+        }
+        Some((m, p1, [0.0; W]))
+    } else {
+        scaled_lanes(m, l_max, a, ab, z, seeds, |l, v| {
+            let q = ((l - m) & 1) * 2;
+            let (vr, vi) = (cre[l - m], cim[l - m]);
+            for w in 0..W {
+                acc[q][w] += v[w] * vr;
+                acc[q + 1][w] += v[w] * vi;
+            }
+        })
+    };
+    if let Some((l, p1, p2)) = start {
+        let r = synth_lanes_c1(m, l, l_max, a, ab, cre, cim, z, p1, p2);
+        for q in 0..4 {
+            for w in 0..W {
+                acc[q][w] += r[q][w];
+            }
+        }
+    }
+    acc
+}
+
+/// Analysis of one channel on W lanes into the lane-wise partial sums `part`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn anal_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f64; W], seeds: &[Scaled; W], part: &mut [f64]) {
+    let start = if seeds.iter().all(|s| s.exp == 0) {
+        let mut p1 = [0.0; W];
+        for w in 0..W {
+            p1[w] = seeds[w].mant;
+        }
+        Some((m, p1, [0.0; W]))
+    } else {
+        scaled_lanes(m, l_max, a, ab, z, seeds, |l, v| {
+            let q = ((l - m) & 1) * 2;
+            let o = (l - m) * 2 * W;
+            for w in 0..W {
+                part[o + w] += v[w] * x[q][w];
+                part[o + W + w] += v[w] * x[q + 1][w];
+            }
+        })
+    };
+    if let Some((l, p1, p2)) = start {
+        anal_lanes_c1(m, l, l_max, a, ab, x, z, p1, p2, part);
     }
 }
 

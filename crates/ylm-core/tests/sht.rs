@@ -130,7 +130,9 @@ fn channels_and_threads() {
         let mut fk = vec![0.0; g.n_samples()];
         plan.synthesis(&ck, &mut fk, 1, T1).unwrap();
         let f3k: Vec<f64> = f3.iter().skip(k).step_by(3).copied().collect();
-        assert_eq!(f3k, fk);
+        // one channel takes the vectorised (fused multiply-add) kernel, several the generic
+        // one (separate roundings): equal to a few ulps per term, ~L·eps overall
+        assert!(rel(&f3k, &fk) < 1e-13);
     }
     let mut f3b = vec![0.0; f3.len()];
     plan.synthesis(&c3, &mut f3b, 3, Threads::Count(3)).unwrap();
