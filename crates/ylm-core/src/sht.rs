@@ -813,7 +813,7 @@ fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], 
 /// state (P at it, P before it).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn scaled_lanes(
+fn scaled_lanes<const SKIP_EMPTY: bool>(
     m: usize,
     l_max: usize,
     a: &[f64],
@@ -837,11 +837,13 @@ fn scaled_lanes(
         if e.iter().all(|&x| x == 0) {
             return Some((l, p1, p2));
         }
-        let mut v = [0.0; W];
-        for w in 0..W {
-            v[w] = p1[w] * mask[w];
+        if !SKIP_EMPTY || mask.iter().any(|&k| k != 0.0) {
+            let mut v = [0.0; W];
+            for w in 0..W {
+                v[w] = p1[w] * mask[w];
+            }
+            visit(l, &v);
         }
-        visit(l, &v);
         if l == l_max {
             return None;
         }
@@ -879,7 +881,7 @@ fn synth_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f
         }
         Some((m, p1, [0.0; W]))
     } else {
-        scaled_lanes(m, l_max, a, ab, z, seeds, |l, v| {
+        scaled_lanes::<false>(m, l_max, a, ab, z, seeds, |l, v| {
             let q = ((l - m) & 1) * 2;
             let (vr, vi) = (cre[l - m], cim[l - m]);
             for w in 0..W {
@@ -910,7 +912,7 @@ fn anal_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f
         }
         Some((m, p1, [0.0; W]))
     } else {
-        scaled_lanes(m, l_max, a, ab, z, seeds, |l, v| {
+        scaled_lanes::<true>(m, l_max, a, ab, z, seeds, |l, v| {
             let q = ((l - m) & 1) * 2;
             let o = (l - m) * 2 * W;
             for w in 0..W {

@@ -346,7 +346,7 @@ impl<T: Real> ShEval<T> {
                 let t = LaneTables { q, sigma, cs_phase: self.cs_phase };
                 let mut s = LaneScratch::<T>::new(l_max, with_grad);
                 let f = |i: usize| point(start + i);
-                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
+                dispatch_v3(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
             }
             Engine::Wide(q, sigma) => {
                 let t = LaneTables { q, sigma, cs_phase: self.cs_phase };
@@ -355,7 +355,7 @@ impl<T: Real> ShEval<T> {
                     let p = point(start + i);
                     [p[0].f64(), p[1].f64(), p[2].f64()]
                 };
-                pulp::Arch::new().dispatch(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
+                dispatch_v3(LaneJob { t: &t, l_max, n_points, point: &f, vals, grads, s: &mut s, streaming });
             }
             Engine::Scaled(t, qmm) => {
                 let n = self.n();
@@ -607,4 +607,16 @@ pub fn eval_xyz_grad<T: Real>(
     let mut g = vec![T::zero(); checked_len(np, 3 * plan.n(), "gradients")?];
     plan.eval_xyz_into(xyz, &mut out, Some(&mut g), threads)?;
     Ok((out, g))
+}
+
+/// Run a SIMD job at AVX2 (x86-64-v3) at most: the evaluation kernels were tuned there and
+/// measured 10–40 % slower with AVX-512 (wider stores, lower clocks), which the transforms
+/// in `sht.rs` do use. Elsewhere (and on machines without AVX2), pulp's best level.
+#[inline(always)]
+fn dispatch_v3<J: pulp::WithSimd>(job: J) -> J::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        return v3.vectorize(move || job.with_simd(v3));
+    }
+    pulp::Arch::new().dispatch(job)
 }
