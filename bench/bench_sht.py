@@ -1,6 +1,8 @@
 """Spherical harmonic transforms: ylm side by side with ducc0.sht (and SHTns when it is
 installed), in one process, on the same grids and data. Prints a markdown table of median
-milliseconds and the ratio ylm / fastest peer (lower is better for ylm).
+milliseconds and the ratio ylm / fastest peer (lower is better for ylm). SHTns is built with `pip install
+shtns` after `apt-get install libfftw3-dev`; its polar optimisation threshold is its
+default 1e-10 (it skips terms below that, as ylm skips m > L sin θ + max(100, L/100)).
 
     .venv/bin/python bench/bench_sht.py [--lmax 64,256,512,1024,2048] [--repeats 5] [--threads 1,all]
 
@@ -14,6 +16,7 @@ import os
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import ylm
 
@@ -83,12 +86,15 @@ def main():
                 sh = "—"
                 best_a, best_s = da, ds
                 if shtns is not None and gname == "GL":
-                    sht = shtns.sht(L, L, 1, shtns.sht_orthonormal | shtns.SHT_NO_CS_PHASE)
-                    sht.set_grid(L + 1, 2 * L + 2, shtns.sht_gauss | shtns.SHT_PHI_CONTIGUOUS, 1e-10)
-                    ylm_c = sht.spec_array()
-                    m = np.zeros((L + 1, 2 * L + 2))
-                    ss = median_ms(lambda: sht.SH_to_spat(ylm_c, m), reps)
-                    sa = median_ms(lambda: sht.spat_to_SH(m, ylm_c), reps)
+                    # SHTns takes its OpenMP thread count when the grid is set
+                    with threadpool_limits(limits=nt, user_api="openmp"):
+                        sht = shtns.sht(L, L, 1, shtns.sht_orthonormal | shtns.SHT_NO_CS_PHASE)
+                        sht.set_grid(L + 1, 2 * L + 2, shtns.sht_gauss | shtns.SHT_PHI_CONTIGUOUS, 1e-10)
+                        ylm_c = sht.spec_array()
+                        ylm_c[:] = rng.standard_normal(ylm_c.shape)
+                        m = np.zeros((L + 1, 2 * L + 2))
+                        ss = median_ms(lambda: sht.SH_to_spat(ylm_c, m), reps)
+                        sa = median_ms(lambda: sht.spat_to_SH(m, ylm_c), reps)
                     sh = f"{sa:.2f} / {ss:.2f}"
                     best_a, best_s = min(best_a, sa), min(best_s, ss)
                 print(f"| {gname} | {th} | {L} | {ya:.2f} | {da:.2f} | {ys:.2f} | {ds:.2f} | {sh} | {ya / best_a:.2f} | {ys / best_s:.2f} |", flush=True)

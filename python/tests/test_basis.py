@@ -286,6 +286,14 @@ class TestLeastSquares:
         with pytest.raises(LinAlgError, match="rank 14 < 30"):
             yb.Legendre(30, domain=(0, 1)).fit(np.sin(x / 6), x=x / 6)
 
+    def test_many_knots_use_the_banded_gram(self):
+        # 20001 tents: a dense Gram solve would need 3 GB; the banded Cholesky is O(n).
+        b = yb.Tent(20001, domain=(0, 1))
+        c = b.fit(np.sin)
+        # uniform tents: κ → 4 (the h/3 corners; numpy gives 3.91 at n = 8); estimated here
+        assert 3.9 < b.condition_number <= 4.0
+        assert b.l2_error(np.sin, c).relative < 1e-9  # h²-accurate: h = 5e-5
+
     def test_sphere_scattered_fit(self):
         b = yb.SphericalHarmonics(5)
         rng = np.random.default_rng(3)

@@ -179,7 +179,8 @@ class TestIdentities:
         f = ylm.synthesis(c, g)
         assert f.shape == g.shape + (3,)
         for k in range(3):
-            assert np.array_equal(f[..., k], ylm.synthesis(c[:, k], g))
+            # one channel runs the fused multiply-add kernel, several the generic one
+            assert rel(f[..., k], ylm.synthesis(c[:, k], g)) < 1e-14
         f32 = ylm.synthesis(c.astype(np.float32), g)
         assert f32.dtype == np.float32 and np.allclose(f32, f, atol=1e-4)
         plan = ylm.ShtPlan(g, L)
