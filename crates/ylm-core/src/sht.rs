@@ -80,7 +80,10 @@ pub struct ShtPlan {
 
 impl std::fmt::Debug for ShtPlan {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ShtPlan").field("grid", &self.grid.kind).field("l_max", &self.l_max).finish()
+        f.debug_struct("ShtPlan")
+            .field("grid", &self.grid.kind)
+            .field("l_max", &self.l_max)
+            .finish()
     }
 }
 
@@ -110,20 +113,32 @@ impl ShtPlan {
         while i < j {
             let a = order[i];
             if i + 1 == j {
-                pairs.push(Pair { north: a, south: None });
+                pairs.push(Pair {
+                    north: a,
+                    south: None,
+                });
                 break;
             }
             let b = order[j - 1];
             let s = grid.theta[a] + grid.theta[b] - std::f64::consts::PI;
             if s.abs() < 1e-12 && grid.n_phi[a] == grid.n_phi[b] {
-                pairs.push(Pair { north: a, south: Some(b) });
+                pairs.push(Pair {
+                    north: a,
+                    south: Some(b),
+                });
                 i += 1;
                 j -= 1;
             } else if s < 0.0 {
-                pairs.push(Pair { north: a, south: None });
+                pairs.push(Pair {
+                    north: a,
+                    south: None,
+                });
                 i += 1;
             } else {
-                pairs.push(Pair { north: b, south: None });
+                pairs.push(Pair {
+                    north: b,
+                    south: None,
+                });
                 j -= 1;
             }
         }
@@ -134,10 +149,15 @@ impl ShtPlan {
             ta.total_cmp(&tb).then(a.north.cmp(&b.north))
         });
         let z: Vec<f64> = pairs.iter().map(|p| grid.theta[p.north].cos()).collect();
-        let rho: Vec<f64> = pairs.iter().map(|p| grid.theta[p.north].sin().abs()).collect();
+        let rho: Vec<f64> = pairs
+            .iter()
+            .map(|p| grid.theta[p.north].sin().abs())
+            .collect();
         let ml: Vec<usize> = rho.iter().map(|&r| mlim(l_max, r)).collect();
         let qmm = qmm_seeds(l_max);
-        let seed_ratio: Vec<f64> = (0..=l_max).map(|m| if m == 0 { qmm[0] } else { qmm[m] / qmm[m - 1] }).collect();
+        let seed_ratio: Vec<f64> = (0..=l_max)
+            .map(|m| if m == 0 { qmm[0] } else { qmm[m] / qmm[m - 1] })
+            .collect();
         let n_chunks = l_max / M_CHUNK + 1;
         let np = pairs.len();
         let mut checkpoints = vec![Scaled { mant: 0.0, exp: 0 }; n_chunks * np];
@@ -159,7 +179,20 @@ impl ShtPlan {
             r2c.entry(n).or_insert_with(|| planner.plan_fft_forward(n));
             c2r.entry(n).or_insert_with(|| planner.plan_fft_inverse(n));
         }
-        Ok(ShtPlan { sq: SqrtTables::new(l_max), grid, l_max, cs_phase, pairs, z, mlim: ml, checkpoints, rho, seed_ratio, r2c, c2r })
+        Ok(ShtPlan {
+            sq: SqrtTables::new(l_max),
+            grid,
+            l_max,
+            cs_phase,
+            pairs,
+            z,
+            mlim: ml,
+            checkpoints,
+            rho,
+            seed_ratio,
+            r2c,
+            c2r,
+        })
     }
 
     /// The grid.
@@ -194,19 +227,29 @@ impl ShtPlan {
 
     fn check(&self, coeffs: usize, samples: usize, channels: usize) -> Result<()> {
         if channels == 0 {
-            return Err(CoreError::InvalidArgument { name: "channels", message: "need at least one channel".into() });
+            return Err(CoreError::InvalidArgument {
+                name: "channels",
+                message: "need at least one channel".into(),
+            });
         }
         if coeffs != self.n_coeffs() * channels {
             return Err(CoreError::ShapeMismatch {
                 what: "coefficients",
-                expected: format!("({}, {channels}) for l_max = {}", self.n_coeffs(), self.l_max),
+                expected: format!(
+                    "({}, {channels}) for l_max = {}",
+                    self.n_coeffs(),
+                    self.l_max
+                ),
                 got: format!("{coeffs} values"),
             });
         }
         if samples != self.grid.n_samples() * channels {
             return Err(CoreError::ShapeMismatch {
                 what: "samples",
-                expected: format!("{} grid samples × {channels} channels", self.grid.n_samples()),
+                expected: format!(
+                    "{} grid samples × {channels} channels",
+                    self.grid.n_samples()
+                ),
                 got: format!("{samples} values"),
             });
         }
@@ -246,18 +289,31 @@ impl ShtPlan {
     }
 
     /// Coefficients (n, C) → samples (n_samples, C), row-major.
-    pub fn synthesis(&self, coeffs: &[f64], samples: &mut [f64], channels: usize, threads: Threads) -> Result<()> {
+    pub fn synthesis(
+        &self,
+        coeffs: &[f64],
+        samples: &mut [f64],
+        channels: usize,
+        threads: Threads,
+    ) -> Result<()> {
         self.check(coeffs.len(), samples.len(), channels)?;
         if let Some(i) = coeffs.iter().position(|v| !v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "coefficient", row: i / channels });
+            return Err(CoreError::NonFinite {
+                what: "coefficient",
+                row: i / channels,
+            });
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
         let per_m = nr * c * 2;
         let mut fm = vec![0.0; (l_max + 1) * per_m];
-        install(threads, || {
-            // step 1: Legendre transforms, chunks of M_CHUNK columns
-            fm.par_chunks_mut(M_CHUNK * per_m).enumerate().for_each(|(chunk, out)| {
-                pulp::Arch::new().dispatch(SynthChunk { plan: self, chunk, out, coeffs, c });
+        // step 1: Legendre transforms, chunks of M_CHUNK columns
+        for_chunks(threads, &mut fm, M_CHUNK * per_m, |chunk, out| {
+            pulp::Arch::new().dispatch(SynthChunk {
+                plan: self,
+                chunk,
+                out,
+                coeffs,
+                c,
             });
         });
         // step 2: one real FFT per ring
@@ -284,13 +340,22 @@ impl ShtPlan {
             for l in m..=l_max {
                 for k in 0..c {
                     cre.push(s * coeffs[(l * (l + 1) + m) * c + k]);
-                    cim.push(if m > 0 { s * coeffs[(l * (l + 1) - m) * c + k] } else { 0.0 });
+                    cim.push(if m > 0 {
+                        s * coeffs[(l * (l + 1) - m) * c + k]
+                    } else {
+                        0.0
+                    });
                 }
             }
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
                 let b0 = bi * W;
-                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
+                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())]
+                    .iter()
+                    .copied()
+                    .max()
+                    .unwrap_or(0)
+                {
                     continue;
                 }
                 self.synth_block(m, b0, sd, &a, &ab, &cre, &cim, c, col);
@@ -300,7 +365,18 @@ impl ShtPlan {
 
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn synth_block(&self, m: usize, b0: usize, seeds: &[Scaled; W], a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], c: usize, col: &mut [f64]) {
+    fn synth_block(
+        &self,
+        m: usize,
+        b0: usize,
+        seeds: &[Scaled; W],
+        a: &[f64],
+        ab: &[f64],
+        cre: &[f64],
+        cim: &[f64],
+        c: usize,
+        col: &mut [f64],
+    ) {
         let l_max = self.l_max;
         let mut z = [0.0; W];
         for w in 0..W {
@@ -327,7 +403,12 @@ impl ShtPlan {
                 (starts[w], state[w]) = scaled_start(a, ab, m, l_max, z[w], seeds[w]);
             }
             // common start: the latest lane; earlier lanes run scalar up to it
-            let lc = starts.iter().copied().filter(|&s| s <= l_max).max().unwrap_or(l_max + 1);
+            let lc = starts
+                .iter()
+                .copied()
+                .filter(|&s| s <= l_max)
+                .max()
+                .unwrap_or(l_max + 1);
             for w in 0..W {
                 let (mut q1, mut q2, e) = state[w];
                 if e != 0 {
@@ -432,70 +513,95 @@ impl ShtPlan {
             slices.push((r, head));
             rest = tail;
         }
-        install(threads, || {
-            slices.into_par_iter().for_each(|(r, out)| {
-                let n = self.grid.n_phi[r];
-                let fft = &self.c2r[&n];
-                let mut spec = fft.make_input_vec();
-                let mut buf = fft.make_output_vec();
-                let mut scratch = fft.make_scratch_vec();
-                let phi0 = self.grid.phi0[r];
-                for k in 0..c {
-                    spec.iter_mut().for_each(|v| *v = Complex::new(0.0, 0.0));
-                    for m in 0..=l_max {
-                        let o = m * per_m + (r * c + k) * 2;
-                        let (am, bm) = (fm[o], fm[o + 1]);
-                        if am == 0.0 && bm == 0.0 {
-                            continue;
-                        }
-                        let x = if phi0 == 0.0 {
-                            Complex::new(am, -bm)
-                        } else {
-                            let (s, co) = (m as f64 * phi0).sin_cos();
-                            Complex::new(am, -bm) * Complex::new(co, s)
-                        };
-                        let b = m % n;
-                        if m == 0 {
-                            spec[0].re += x.re;
-                        } else if b == 0 || 2 * b == n {
-                            spec[b].re += x.re;
-                        } else if 2 * b < n {
-                            spec[b] += x * 0.5;
-                        } else {
-                            spec[n - b] += x.conj() * 0.5;
-                        }
+        let run = |(r, out): (usize, &mut [f64])| {
+            let n = self.grid.n_phi[r];
+            let fft = &self.c2r[&n];
+            let mut spec = fft.make_input_vec();
+            let mut buf = fft.make_output_vec();
+            let mut scratch = fft.make_scratch_vec();
+            let phi0 = self.grid.phi0[r];
+            for k in 0..c {
+                spec.iter_mut().for_each(|v| *v = Complex::new(0.0, 0.0));
+                for m in 0..=l_max {
+                    let o = m * per_m + (r * c + k) * 2;
+                    let (am, bm) = (fm[o], fm[o + 1]);
+                    if am == 0.0 && bm == 0.0 {
+                        continue;
                     }
-                    let _ = fft.process_with_scratch(&mut spec, &mut buf, &mut scratch);
-                    for (j, v) in buf.iter().enumerate() {
-                        out[j * c + k] = *v;
+                    let x = if phi0 == 0.0 {
+                        Complex::new(am, -bm)
+                    } else {
+                        let (s, co) = (m as f64 * phi0).sin_cos();
+                        Complex::new(am, -bm) * Complex::new(co, s)
+                    };
+                    let b = m % n;
+                    if m == 0 {
+                        spec[0].re += x.re;
+                    } else if b == 0 || 2 * b == n {
+                        spec[b].re += x.re;
+                    } else if 2 * b < n {
+                        spec[b] += x * 0.5;
+                    } else {
+                        spec[n - b] += x.conj() * 0.5;
                     }
                 }
-            });
-        });
+                let _ = fft.process_with_scratch(&mut spec, &mut buf, &mut scratch);
+                for (j, v) in buf.iter().enumerate() {
+                    out[j * c + k] = *v;
+                }
+            }
+        };
+        if threads.resolve() <= 1 {
+            slices.into_iter().for_each(run);
+        } else {
+            install(threads, || slices.into_par_iter().for_each(run));
+        }
     }
 
     /// Samples (n_samples, C) → coefficients (n, C): the quadrature projection
     /// $c_{lm} = \sum w_r f\,y_l^m$ (see the module docs).
-    pub fn analysis(&self, samples: &[f64], coeffs: &mut [f64], channels: usize, threads: Threads) -> Result<()> {
+    pub fn analysis(
+        &self,
+        samples: &[f64],
+        coeffs: &mut [f64],
+        channels: usize,
+        threads: Threads,
+    ) -> Result<()> {
         self.transposed(samples, coeffs, channels, true, threads)
     }
 
     /// Samples (n_samples, C) → (n, C): the transpose of [`Self::synthesis`].
-    pub fn adjoint_synthesis(&self, samples: &[f64], coeffs: &mut [f64], channels: usize, threads: Threads) -> Result<()> {
+    pub fn adjoint_synthesis(
+        &self,
+        samples: &[f64],
+        coeffs: &mut [f64],
+        channels: usize,
+        threads: Threads,
+    ) -> Result<()> {
         self.transposed(samples, coeffs, channels, false, threads)
     }
 
-    fn transposed(&self, samples: &[f64], coeffs: &mut [f64], channels: usize, weighted: bool, threads: Threads) -> Result<()> {
+    fn transposed(
+        &self,
+        samples: &[f64],
+        coeffs: &mut [f64],
+        channels: usize,
+        weighted: bool,
+        threads: Threads,
+    ) -> Result<()> {
         self.check(coeffs.len(), samples.len(), channels)?;
         if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "sample", row: i / channels });
+            return Err(CoreError::NonFinite {
+                what: "sample",
+                row: i / channels,
+            });
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
         // step 1: FFT per ring → g[r][m][k][re/im] = w_r (Σ f cos mφ, Σ f sin mφ)
         let per_r = (l_max + 1) * c * 2;
         let mut g = vec![0.0; nr * per_r];
-        install(threads, || {
-            g.par_chunks_mut(per_r).enumerate().for_each(|(r, out)| {
+        for_chunks(threads, &mut g, per_r, |r, out| {
+            {
                 let n = self.grid.n_phi[r];
                 let fft = &self.r2c[&n];
                 let mut inp = fft.make_input_vec();
@@ -512,7 +618,11 @@ impl ShtPlan {
                     for m in 0..=l_max {
                         let b = m % n;
                         // S_m = Σ_j f_j e^{-i m φ_j} = e^{-i m φ0} Z_b
-                        let zb = if 2 * b <= n { spec[b] } else { spec[n - b].conj() };
+                        let zb = if 2 * b <= n {
+                            spec[b]
+                        } else {
+                            spec[n - b].conj()
+                        };
                         let s = if phi0 == 0.0 {
                             zb
                         } else {
@@ -524,16 +634,26 @@ impl ShtPlan {
                         out[o + 1] = if m == 0 { 0.0 } else { -wr * s.im };
                     }
                 }
-            });
+            }
         });
         // step 2: Legendre transforms per chunk of m
         let n_chunks = l_max / M_CHUNK + 1;
-        let columns: Vec<Vec<f64>> = install(threads, || {
-            (0..n_chunks)
-                .into_par_iter()
-                .map(|chunk| pulp::Arch::new().dispatch(AnalChunk { plan: self, chunk, g: &g, per_r, c }))
-                .collect()
-        });
+        let column = |chunk: usize| {
+            pulp::Arch::new().dispatch(AnalChunk {
+                plan: self,
+                chunk,
+                g: &g,
+                per_r,
+                c,
+            })
+        };
+        let columns: Vec<Vec<f64>> = if threads.resolve() <= 1 {
+            (0..n_chunks).map(column).collect()
+        } else {
+            install(threads, || {
+                (0..n_chunks).into_par_iter().map(column).collect()
+            })
+        };
         // scatter columns into the flat index l(l+1) ± m
         for (chunk, col) in columns.iter().enumerate() {
             let mut pos = 0;
@@ -579,7 +699,12 @@ impl ShtPlan {
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
                 let b0 = bi * W;
-                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())].iter().copied().max().unwrap_or(0) {
+                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())]
+                    .iter()
+                    .copied()
+                    .max()
+                    .unwrap_or(0)
+                {
                     continue;
                 }
                 self.anal_block(m, b0, sd, &a, &ab, g, per_r, c, cre, cim, &mut part);
@@ -600,7 +725,20 @@ impl ShtPlan {
 
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn anal_block(&self, m: usize, b0: usize, seeds: &[Scaled; W], a: &[f64], ab: &[f64], g: &[f64], per_r: usize, c: usize, cre: &mut [f64], cim: &mut [f64], part: &mut [f64]) {
+    fn anal_block(
+        &self,
+        m: usize,
+        b0: usize,
+        seeds: &[Scaled; W],
+        a: &[f64],
+        ab: &[f64],
+        g: &[f64],
+        per_r: usize,
+        c: usize,
+        cre: &mut [f64],
+        cim: &mut [f64],
+        part: &mut [f64],
+    ) {
         let l_max = self.l_max;
         let mut z = [0.0; W];
         // inputs [parity][re/im][k][w]: even = north + south, odd = north - south
@@ -641,7 +779,12 @@ impl ShtPlan {
             for w in 0..W {
                 (starts[w], state[w]) = scaled_start(a, ab, m, l_max, z[w], seeds[w]);
             }
-            let lc = starts.iter().copied().filter(|&s| s <= l_max).max().unwrap_or(l_max + 1);
+            let lc = starts
+                .iter()
+                .copied()
+                .filter(|&s| s <= l_max)
+                .max()
+                .unwrap_or(l_max + 1);
             for w in 0..W {
                 let (mut q1, mut q2, e) = state[w];
                 if e != 0 {
@@ -710,7 +853,18 @@ impl ShtPlan {
 /// odd im] lane sums.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W]) -> [[f64; W]; 4] {
+fn synth_lanes_c1(
+    m: usize,
+    l_start: usize,
+    l_max: usize,
+    a: &[f64],
+    ab: &[f64],
+    cre: &[f64],
+    cim: &[f64],
+    z: &[f64; W],
+    mut p1: [f64; W],
+    mut p2: [f64; W],
+) -> [[f64; W]; 4] {
     let (mut er, mut ei, mut or, mut oi) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
     let mut l = l_start;
     // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
@@ -760,7 +914,18 @@ fn synth_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64],
 /// (reduced once per column by the caller, in a fixed order).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn anal_lanes_c1(m: usize, l_start: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f64; W], mut p1: [f64; W], mut p2: [f64; W], part: &mut [f64]) {
+fn anal_lanes_c1(
+    m: usize,
+    l_start: usize,
+    l_max: usize,
+    a: &[f64],
+    ab: &[f64],
+    x: &[[f64; W]],
+    z: &[f64; W],
+    mut p1: [f64; W],
+    mut p2: [f64; W],
+    part: &mut [f64],
+) {
     let (xer, xei, xor, xoi) = (x[0], x[1], x[2], x[3]);
     let mut l = l_start;
     // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
@@ -872,7 +1037,16 @@ fn scaled_lanes<const SKIP_EMPTY: bool>(
 /// Synthesis of one channel on W lanes: [even re, even im, odd re, odd im] lane sums.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn synth_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f64], z: &[f64; W], seeds: &[Scaled; W]) -> Vec<[f64; W]> {
+fn synth_c1(
+    m: usize,
+    l_max: usize,
+    a: &[f64],
+    ab: &[f64],
+    cre: &[f64],
+    cim: &[f64],
+    z: &[f64; W],
+    seeds: &[Scaled; W],
+) -> Vec<[f64; W]> {
     let mut acc = vec![[0.0; W]; 4];
     let start = if seeds.iter().all(|s| s.exp == 0) {
         let mut p1 = [0.0; W];
@@ -904,7 +1078,16 @@ fn synth_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], cre: &[f64], cim: &[f
 /// Analysis of one channel on W lanes into the lane-wise partial sums `part`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn anal_c1(m: usize, l_max: usize, a: &[f64], ab: &[f64], x: &[[f64; W]], z: &[f64; W], seeds: &[Scaled; W], part: &mut [f64]) {
+fn anal_c1(
+    m: usize,
+    l_max: usize,
+    a: &[f64],
+    ab: &[f64],
+    x: &[[f64; W]],
+    z: &[f64; W],
+    seeds: &[Scaled; W],
+    part: &mut [f64],
+) {
     let start = if seeds.iter().all(|s| s.exp == 0) {
         let mut p1 = [0.0; W];
         for w in 0..W {
@@ -939,7 +1122,8 @@ impl pulp::WithSimd for SynthChunk<'_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.plan.synth_chunk(self.chunk, self.out, self.coeffs, self.c)
+        self.plan
+            .synth_chunk(self.chunk, self.out, self.coeffs, self.c)
     }
 }
 
@@ -962,7 +1146,14 @@ impl pulp::WithSimd for AnalChunk<'_> {
 /// Run the scaled recurrence of one lane from its seed until the value is representable
 /// (exponent 0). Returns the first such degree (or `l_max + 1` if it never is) and the state
 /// (P at that degree, P at the degree before, exponent).
-fn scaled_start(a: &[f64], ab: &[f64], m: usize, l_max: usize, z: f64, seed: Scaled) -> (usize, (f64, f64, i32)) {
+fn scaled_start(
+    a: &[f64],
+    ab: &[f64],
+    m: usize,
+    l_max: usize,
+    z: f64,
+    seed: Scaled,
+) -> (usize, (f64, f64, i32)) {
     // invariant: q1 = P at degree l (times 2^(-300 e)), q2 = P at l - 1
     let (mut q1, mut q2, mut e) = (seed.mant, 0.0f64, seed.exp);
     let mut l = m;
@@ -982,6 +1173,28 @@ fn scaled_start(a: &[f64], ab: &[f64], m: usize, l_max: usize, z: f64, seed: Sca
         }
     }
     (l, (q1, q2, e))
+}
+
+/// `f(i, chunk)` over consecutive chunks of `len` values: on the calling thread for one
+/// thread (no pool hand-off), else in the pool of `threads`. The chunks are the same either
+/// way, so the bits are too.
+fn for_chunks(
+    threads: Threads,
+    data: &mut [f64],
+    len: usize,
+    f: impl Fn(usize, &mut [f64]) + Sync + Send,
+) {
+    if threads.resolve() <= 1 {
+        data.chunks_mut(len.max(1))
+            .enumerate()
+            .for_each(|(i, c)| f(i, c));
+    } else {
+        install(threads, || {
+            data.par_chunks_mut(len.max(1))
+                .enumerate()
+                .for_each(|(i, c)| f(i, c))
+        });
+    }
 }
 
 /// Fixed-order lane sum (pairwise), identical for every call.
