@@ -239,15 +239,21 @@ pub fn scaled_column(m: usize, l_max: usize, z: f64, seed: Scaled, t: &SqrtTable
 /// # Shapes
 /// `theta`: (N,); returns (N, l_max - m + 1), row-major, column `j` is `l = m + j`.
 pub fn plm_column(m: usize, l_max: usize, theta: &[f64]) -> Vec<f64> {
+    column_from(m, l_max, theta.iter().map(|t| {
+        let (rho, z) = t.sin_cos();
+        (rho.abs(), z)
+    }), theta.len())
+}
+
+/// The column for points given as (ρ = sin θ ≥ 0, z = cos θ).
+fn column_from(m: usize, l_max: usize, points: impl Iterator<Item = (f64, f64)>, n: usize) -> Vec<f64> {
     let width = l_max + 1 - m;
     let t = SqrtTables::new(l_max);
     let qmm = qmm_seeds(m);
-    let mut out = vec![0.0; theta.len() * width];
+    let mut out = vec![0.0; n * width];
     let mut col = vec![0.0; l_max + 1];
-    for (row, &th) in out.chunks_mut(width).zip(theta) {
-        let (rho, z) = th.sin_cos();
-        let rho = rho.abs();
-        // seed Q̄_m^m rho^m, built by repeated multiplication so it cannot underflow
+    for (row, (rho, z)) in out.chunks_mut(width).zip(points) {
+        // seed Q̄_m^m ρ^m, built by repeated multiplication so it cannot underflow
         let mut s = Scaled::new(qmm[0]);
         for k in 1..=m {
             s.mul(rho * qmm[k] / qmm[k - 1]);
@@ -264,19 +270,5 @@ pub fn plm_column(m: usize, l_max: usize, theta: &[f64]) -> Vec<f64> {
 /// # Shapes
 /// `z`: (N,), each in \[-1, 1\]; returns (N, l_max - m + 1), row-major, column `j` is `l = m + j`.
 pub fn plm_column_z(m: usize, l_max: usize, z: &[f64]) -> Vec<f64> {
-    let width = l_max + 1 - m;
-    let t = SqrtTables::new(l_max);
-    let qmm = qmm_seeds(m);
-    let mut out = vec![0.0; z.len() * width];
-    let mut col = vec![0.0; l_max + 1];
-    for (row, &z) in out.chunks_mut(width).zip(z) {
-        let rho = ((1.0 - z) * (1.0 + z)).max(0.0).sqrt();
-        let mut s = Scaled::new(qmm[0]);
-        for k in 1..=m {
-            s.mul(rho * qmm[k] / qmm[k - 1]);
-        }
-        scaled_column(m, l_max, z, s, &t, &mut col);
-        row.copy_from_slice(&col[m..=l_max]);
-    }
-    out
+    column_from(m, l_max, z.iter().map(|&z| (((1.0 - z) * (1.0 + z)).max(0.0).sqrt(), z)), z.len())
 }

@@ -391,67 +391,30 @@ impl ShtPlan {
         }
         // accumulators [parity][re/im][k][w]
         let mut acc = vec![[0.0f64; W]; 4 * c];
-        // phase A: lanes whose seed is not yet representable, one by one
-        let mut p1 = [0.0; W];
-        let mut p2 = [0.0; W];
-        let mut l_start = m;
-        let all_normal = seeds.iter().all(|s| s.exp == 0);
-        if !all_normal {
-            let mut starts = [l_max + 1; W];
-            let mut state = [(0.0f64, 0.0f64, 0i32); W];
-            for w in 0..W {
-                (starts[w], state[w]) = scaled_start(a, ab, m, l_max, z[w], seeds[w]);
-            }
-            // common start: the latest lane; earlier lanes run scalar up to it
-            let lc = starts
-                .iter()
-                .copied()
-                .filter(|&s| s <= l_max)
-                .max()
-                .unwrap_or(l_max + 1);
-            for w in 0..W {
-                let (mut q1, mut q2, e) = state[w];
-                if e != 0 {
-                    continue; // never significant in this block
-                }
-                let mut l = starts[w];
-                // q1 = P at degree l, q2 = P at l - 1
-                while l < lc {
-                    let par = (l - m) & 1;
-                    for k in 0..c {
-                        acc[(par * 2) * c + k][w] += q1 * cre[(l - m) * c + k];
-                        acc[(par * 2 + 1) * c + k][w] += q1 * cim[(l - m) * c + k];
-                    }
-                    let q = step(a, ab, m, l + 1, z[w], q1, q2);
-                    q2 = q1;
-                    q1 = q;
-                    l += 1;
-                }
-                p1[w] = q1;
-                p2[w] = q2;
-            }
-            if lc > l_max {
-                self.store_synth(b0, &acc, c, col);
-                return;
-            }
-            l_start = lc;
-            // lanes that never became significant: zero state (their contributions are 0)
-        } else {
+        // phase A: lanes whose seed is not yet representable (shared with the fast path)
+        let start = if seeds.iter().all(|s| s.exp == 0) {
+            let mut p1 = [0.0; W];
             for w in 0..W {
                 p1[w] = seeds[w].mant;
             }
-        }
-        // phase B: all lanes together
-        if c == 1 {
-            let r = synth_lanes_c1(m, l_start, l_max, a, ab, cre, cim, &z, p1, p2);
-            for (q, v) in r.iter().enumerate() {
-                for w in 0..W {
-                    acc[q][w] += v[w];
+            Some((m, p1, [0.0; W]))
+        } else {
+            scaled_lanes::<false>(m, l_max, a, ab, &z, seeds, |l, v| {
+                let par = (l - m) & 1;
+                for k in 0..c {
+                    let (vr, vi) = (cre[(l - m) * c + k], cim[(l - m) * c + k]);
+                    for w in 0..W {
+                        acc[(par * 2) * c + k][w] += v[w] * vr;
+                        acc[(par * 2 + 1) * c + k][w] += v[w] * vi;
+                    }
                 }
-            }
+            })
+        };
+        let Some((l_start, mut p1, mut p2)) = start else {
             self.store_synth(b0, &acc, c, col);
             return;
-        }
+        };
+        // phase B: all lanes together
         let mut l = l_start;
         while l <= l_max {
             let par = (l - m) & 1;
@@ -770,54 +733,31 @@ impl ShtPlan {
             anal_c1(m, l_max, a, ab, &x, &z, seeds, part);
             return;
         }
-        let mut p1 = [0.0; W];
-        let mut p2 = [0.0; W];
-        let mut l_start = m;
-        if !seeds.iter().all(|s| s.exp == 0) {
-            let mut starts = [l_max + 1; W];
-            let mut state = [(0.0f64, 0.0f64, 0i32); W];
-            for w in 0..W {
-                (starts[w], state[w]) = scaled_start(a, ab, m, l_max, z[w], seeds[w]);
-            }
-            let lc = starts
-                .iter()
-                .copied()
-                .filter(|&s| s <= l_max)
-                .max()
-                .unwrap_or(l_max + 1);
-            for w in 0..W {
-                let (mut q1, mut q2, e) = state[w];
-                if e != 0 {
-                    continue;
-                }
-                let mut l = starts[w];
-                while l < lc {
-                    let par = (l - m) & 1;
-                    for k in 0..c {
-                        cre[(l - m) * c + k] += q1 * x[par * 2 * c + k][w];
-                        cim[(l - m) * c + k] += q1 * x[(par * 2 + 1) * c + k][w];
-                    }
-                    let q = step(a, ab, m, l + 1, z[w], q1, q2);
-                    q2 = q1;
-                    q1 = q;
-                    l += 1;
-                }
-                p1[w] = q1;
-                p2[w] = q2;
-            }
-            if lc > l_max {
-                return;
-            }
-            l_start = lc;
-        } else {
+        // phase A (shared with the fast path): lanes still below 2^-150 contribute nothing
+        let start = if seeds.iter().all(|s| s.exp == 0) {
+            let mut p1 = [0.0; W];
             for w in 0..W {
                 p1[w] = seeds[w].mant;
             }
-        }
-        if c == 1 {
-            anal_lanes_c1(m, l_start, l_max, a, ab, &x, &z, p1, p2, part);
+            Some((m, p1, [0.0; W]))
+        } else {
+            scaled_lanes::<true>(m, l_max, a, ab, &z, seeds, |l, v| {
+                let par = (l - m) & 1;
+                for k in 0..c {
+                    let mut sr = [0.0; W];
+                    let mut si = [0.0; W];
+                    for w in 0..W {
+                        sr[w] = v[w] * x[par * 2 * c + k][w];
+                        si[w] = v[w] * x[(par * 2 + 1) * c + k][w];
+                    }
+                    cre[(l - m) * c + k] += hsum(&sr);
+                    cim[(l - m) * c + k] += hsum(&si);
+                }
+            })
+        };
+        let Some((l_start, mut p1, mut p2)) = start else {
             return;
-        }
+        };
         let mut l = l_start;
         while l <= l_max {
             let par = (l - m) & 1;
@@ -1143,38 +1083,6 @@ impl pulp::WithSimd for AnalChunk<'_> {
     }
 }
 
-/// Run the scaled recurrence of one lane from its seed until the value is representable
-/// (exponent 0). Returns the first such degree (or `l_max + 1` if it never is) and the state
-/// (P at that degree, P at the degree before, exponent).
-fn scaled_start(
-    a: &[f64],
-    ab: &[f64],
-    m: usize,
-    l_max: usize,
-    z: f64,
-    seed: Scaled,
-) -> (usize, (f64, f64, i32)) {
-    // invariant: q1 = P at degree l (times 2^(-300 e)), q2 = P at l - 1
-    let (mut q1, mut q2, mut e) = (seed.mant, 0.0f64, seed.exp);
-    let mut l = m;
-    while e < 0 {
-        if l == l_max {
-            return (l_max + 1, (q1, q2, e));
-        }
-        let q = step(a, ab, m, l + 1, z, q1, q2);
-        q2 = q1;
-        q1 = q;
-        l += 1;
-        if q1.abs() > 1.427_247_692_705_959_9e45 {
-            // 2^150: rescale by 2^-300 and carry it in the exponent (legendre.rs)
-            q1 *= 2f64.powi(-300);
-            q2 *= 2f64.powi(-300);
-            e += 1;
-        }
-    }
-    (l, (q1, q2, e))
-}
-
 /// `f(i, chunk)` over consecutive chunks of `len` values: on the calling thread for one
 /// thread (no pool hand-off), else in the pool of `threads`. The chunks are the same either
 /// way, so the bits are too.
@@ -1203,12 +1111,3 @@ fn hsum(v: &[f64; W]) -> f64 {
     ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
 }
 
-/// One recurrence step to degree `l` (> m) from P at l-1 (`p1`) and l-2 (`p2`).
-#[inline(always)]
-fn step(a: &[f64], ab: &[f64], m: usize, l: usize, z: f64, p1: f64, p2: f64) -> f64 {
-    if l == m + 1 {
-        a[1] * (z * p1)
-    } else {
-        a[l - m] * (z * p1) - ab[l - m] * p2
-    }
-}
