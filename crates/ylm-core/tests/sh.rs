@@ -367,7 +367,10 @@ proptest! {
         for l in 0..=l_max {
             let s: f64 = v[l * l..(l + 1) * (l + 1)].iter().map(|a| a * a).sum();
             let want = (2 * l + 1) as f64 / (4.0 * PI);
-            prop_assert!((s - want).abs() < 1e-12 * want.max(1.0), "l={} sum={} want={}", l, s, want);
+            // Rounding of the three-term recurrence accumulates roughly as l²·ε in the worst
+            // direction (seen: 4500 ε at l = 130, which a flat 1e-12 missed by 1 %).
+            let tol = (1e-13 + (l * l) as f64 * f64::EPSILON) * want.max(1.0);
+            prop_assert!((s - want).abs() < tol, "l={} sum={} want={}", l, s, want);
         }
     }
 
