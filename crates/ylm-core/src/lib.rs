@@ -21,6 +21,7 @@ pub mod legendre;
 pub mod parallel;
 pub mod quadrature;
 pub mod real;
+pub mod rotation;
 pub mod sh;
 pub mod sht;
 pub mod spectrum;

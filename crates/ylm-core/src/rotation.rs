@@ -1,0 +1,1 @@
+//! Rotation of real SH coefficients (work in progress).
