@@ -14,11 +14,14 @@
 //! ```
 
 pub mod basis;
+pub mod convolution;
 pub mod error;
 pub mod grid;
 pub mod index;
 pub mod legendre;
+pub mod lights;
 pub mod parallel;
+pub mod product;
 pub mod quadrature;
 pub mod real;
 pub mod rotation;
