@@ -13,6 +13,15 @@ ylm.grid
 ylm.sht
     Fast transforms (analysis, synthesis, adjoint), projection, fitting, spectra; the main
     functions are re-exported here: ``ylm.analysis``, ``ylm.synthesis``, ``ylm.fit``, ...
+ylm.rotation
+    :class:`ylm.Rotation`: rotate SH coefficients of any degree (matrix, quaternion, ZYZ Euler).
+ylm.products
+    Products of SH functions: ``ylm.product``, ``ylm.dot``, ``ylm.square``, the Gaunt tensor.
+ylm.kernels
+    Zonal kernels (clamped cosine, Phong, Gaussian, any k(cos θ)) and ``ylm.convolve``.
+ylm.lights
+    Analytic lights projected exactly (directional, cone, sphere, hemisphere, ambient) and
+    lighting analysis (optimal linear direction, dominant light).
 ylm.plot
     The lecture's pictures (matplotlib, imported on use).
 ylm.errors
@@ -21,7 +30,10 @@ ylm.errors
 Conventions are written in docs/CONVENTIONS.md.
 """
 
-from . import basis, errors, grid, sh, sht
+from . import basis, errors, grid, kernels, lights, products, rotation, sh, sht
+from .kernels import convolve
+from .products import dot, gaunt, product, product_matrix, square
+from .rotation import Rotation
 from .sht import (
     ShtPlan,
     adjoint_synthesis,
@@ -41,6 +53,17 @@ __all__ = [
     "basis",
     "grid",
     "sht",
+    "rotation",
+    "Rotation",
+    "kernels",
+    "lights",
+    "products",
+    "product",
+    "square",
+    "dot",
+    "gaunt",
+    "product_matrix",
+    "convolve",
     "ShtPlan",
     "analysis",
     "synthesis",

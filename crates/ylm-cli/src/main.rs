@@ -2,12 +2,14 @@
 //! calls the core, and writes its output atomically (a temporary file, then a rename).
 
 mod approx;
+mod coefficients;
 #[allow(dead_code)] // a general chart module; its whole API is unit-tested
 mod chart;
 #[allow(dead_code)] // a general expression module; its whole API is unit-tested
 mod expr;
 mod figures;
 mod output;
+mod rotate;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -65,6 +67,27 @@ enum Command {
         #[arg(short, long, default_value = "approx.png")]
         output: PathBuf,
     },
+    /// Rotate SH coefficients (a coefficients.json) and record the rotation in its
+    /// conventions. Active: the function turns, f'(x) = f(R⁻¹x).
+    Rotate {
+        /// Input coefficients.json.
+        input: PathBuf,
+        /// ZYZ Euler angles A,B,C: R = Rz(A)·Ry(B)·Rz(C), degrees unless --radians.
+        #[arg(long, allow_hyphen_values = true)]
+        euler: Option<String>,
+        /// Unit quaternion w,x,y,z (scalar first).
+        #[arg(long, allow_hyphen_values = true)]
+        quaternion: Option<String>,
+        /// 3×3 rotation matrix, nine numbers row by row.
+        #[arg(long, allow_hyphen_values = true)]
+        matrix: Option<String>,
+        /// Read --euler in radians.
+        #[arg(long)]
+        radians: bool,
+        /// Output coefficients.json.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Run the demo on embedded defaults (no download) and write an HTML report.
     Demo {
         /// Output directory.
@@ -82,6 +105,11 @@ fn main() -> ExitCode {
             })
         }
         Command::Approx { basis, n, function, domain, m, output } => approx::run(basis, n, &function, &domain, m, &output),
+        Command::Rotate { input, euler, quaternion, matrix, radians, output } => rotate::run(
+            &input,
+            rotate::Spec { euler: euler.as_deref(), quaternion: quaternion.as_deref(), matrix: matrix.as_deref(), radians },
+            &output,
+        ),
         Command::Demo { output } => figures::demo(&output),
     };
     match result {

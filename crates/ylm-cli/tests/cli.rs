@@ -147,3 +147,69 @@ fn bad_input_fails_cleanly_without_writing() {
     let r = ylm().args(["approx", "-o", "out.txt"]).output().unwrap();
     assert!(!r.status.success());
 }
+
+/// `ylm rotate` turns the function: y_1^0 ∝ z rotated by Ry(90°) becomes ∝ x, which is
+/// −y_1^1 with the Condon–Shortley phase and +y_1^1 without (geometry, not ylm's maths).
+#[test]
+fn rotate_turns_the_function_and_records_it() {
+    for (cs, want) in [(true, -1.0), (false, 1.0)] {
+        let input = tmp(&format!("rot-in-{cs}.json"));
+        let output = tmp(&format!("rot-out-{cs}.json"));
+        std::fs::write(
+            &input,
+            format!(
+                r#"{{"l_max": 1, "channels": ["R", "G"], "coefficients": [[0, 0], [0, 0], [1, 2], [0, 0]],
+                   "conventions": {{"cs_phase": {cs}, "index": "l(l+1)+m", "quantity": "radiance"}}}}"#
+            ),
+        )
+        .unwrap();
+        let out = ylm().args(["rotate"]).arg(&input).args(["--euler", "0,90,0", "-o"]).arg(&output).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&output).unwrap()).unwrap();
+        let rows = v["coefficients"].as_array().unwrap();
+        for (i, expect) in [(0usize, [0.0, 0.0]), (1, [0.0, 0.0]), (2, [0.0, 0.0]), (3, [want, 2.0 * want])] {
+            for ch in 0..2 {
+                let got = rows[i][ch].as_f64().unwrap();
+                assert!((got - expect[ch]).abs() < 1e-15, "cs={cs} row {i}: {got} vs {}", expect[ch]);
+            }
+        }
+        assert_eq!(v["conventions"]["quantity"], "radiance");
+        assert_eq!(v["conventions"]["rotations"][0]["euler_zyz"], serde_json::json!([0.0, 90.0, 0.0]));
+    }
+}
+
+#[test]
+fn rotate_then_inverse_is_lossless_and_bad_input_writes_nothing() {
+    let input = tmp("rot-rt.json");
+    let mid = tmp("rot-rt-mid.json");
+    let back = tmp("rot-rt-back.json");
+    let coeffs: Vec<f64> = (0..9).map(|i| ((i * 7 % 5) as f64 - 2.0) / 3.0).collect();
+    let rows: Vec<String> = coeffs.iter().map(|c| format!("[{c:?}]")).collect();
+    std::fs::write(&input, format!(r#"{{"l_max": 2, "channels": ["Y"], "coefficients": [{}]}}"#, rows.join(","))).unwrap();
+    let run = |a: &std::path::Path, e: &str, b: &std::path::Path| ylm().arg("rotate").arg(a).args(["--euler", e, "-o"]).arg(b).output().unwrap();
+    assert!(run(&input, "30,-50,110", &mid).status.success());
+    assert!(run(&mid, "-110,50,-30", &back).status.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&back).unwrap()).unwrap();
+    for (i, c) in coeffs.iter().enumerate() {
+        assert!((v["coefficients"][i][0].as_f64().unwrap() - c).abs() < 1e-15);
+    }
+    assert_eq!(v["conventions"]["rotations"].as_array().unwrap().len(), 2);
+    // bad input: clear message, non-zero exit, no output file
+    let bad_out = tmp("rot-bad.json");
+    for args in [
+        vec!["--matrix", "1,0.1,0,0,1,0,0,0,1"],
+        vec!["--quaternion", "0,0,0,0"],
+        vec!["--euler", "1,2"],
+        vec![],
+    ] {
+        let out = ylm().arg("rotate").arg(&input).args(&args).arg("-o").arg(&bad_out).output().unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("ylm: error:"), "{err}");
+        assert!(!bad_out.exists());
+    }
+    std::fs::write(&input, r#"{"l_max": 2, "coefficients": [[1]]}"#).unwrap();
+    let out = run(&input, "0,0,0", &bad_out);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected 9 rows"));
+    assert!(!bad_out.exists());
+}

@@ -763,10 +763,27 @@ fn matmul(a: &[f64], x: &[f64], y: &mut [f64], n: usize, c: usize) {
             *out = dot(row, x);
         }
     } else {
+        // the same summation order as `dot`, channel by channel, so one channel of a
+        // multi-channel input rotates to the same bits as that channel alone
+        let mut acc = vec![0.0f64; 4 * c];
+        let full = n / 4 * 4;
         for (row, out) in a.chunks_exact(n).zip(y.chunks_exact_mut(c)) {
-            out.fill(0.0);
-            for (&r, xr) in row.iter().zip(x.chunks_exact(c)) {
-                for (o, &v) in out.iter_mut().zip(xr) {
+            acc.fill(0.0);
+            for k in (0..full).step_by(4) {
+                for q in 0..4 {
+                    let r = row[k + q];
+                    let xr = &x[(k + q) * c..(k + q + 1) * c];
+                    for (o, &v) in acc[q * c..(q + 1) * c].iter_mut().zip(xr) {
+                        *o += r * v;
+                    }
+                }
+            }
+            for ch in 0..c {
+                out[ch] = (acc[ch] + acc[2 * c + ch]) + (acc[c + ch] + acc[3 * c + ch]);
+            }
+            for k in full..n {
+                let r = row[k];
+                for (o, &v) in out.iter_mut().zip(&x[k * c..(k + 1) * c]) {
                     *o += r * v;
                 }
             }

@@ -207,6 +207,11 @@ fn results_do_not_depend_on_threads() {
     let d = rot.apply(&c, 3, Threads::Count(7)).unwrap();
     assert_eq!(a, b);
     assert_eq!(a, d);
+    // and a channel alone rotates to the same bits as inside a 3-channel array
+    let one: Vec<f64> = c.iter().skip(1).step_by(3).copied().collect();
+    let alone = rot.apply(&one, 1, T1).unwrap();
+    let inside: Vec<f64> = a.iter().skip(1).step_by(3).copied().collect();
+    assert_eq!(alone, inside);
 }
 
 #[test]

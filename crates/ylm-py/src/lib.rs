@@ -6,6 +6,8 @@
 
 mod basis;
 mod errors;
+mod product;
+mod rotation;
 mod sh;
 mod sht;
 
@@ -17,6 +19,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sh::register(m)?;
     basis::register(m)?;
     sht::register(m)?;
+    rotation::register(m)?;
+    product::register(m)?;
     Ok(())
 }
 
