@@ -106,7 +106,7 @@ def rotations(l_maxes, repeats):
             r["pyshtools"] = median_us(lambda: shtools.SHRotateRealCoef(cilm, x, dj), repeats, inner)
         if spherical is not None and L <= 128:
             w = spherical.Wigner(L)
-            modes = np.zeros(w.Ysize, dtype=complex)
+            modes = spherical.Modes(np.zeros(w.Ysize, dtype=complex), spin_weight=0, ell_min=0, ell_max=L)
             R = quaternionic.array.from_euler_angles(-g, -b, -a)
             r["spherical"] = median_us(lambda: w.rotate(modes, R), repeats, inner)
         rows.append(r)
@@ -132,15 +132,15 @@ def products(l_maxes, repeats):
         n = (L + 1) ** 2
         rng = np.random.default_rng(L)
         f, g = rng.standard_normal(n), rng.standard_normal(n)
-        gaunt = ylm.gaunt(L, L, L) if hasattr(ylm, "gaunt") else None
+        ks, is_, js, vals = ylm.gaunt(L, L, L).entries()
         dense = np.zeros((n, n, n))
-        if gaunt is not None:
-            for k, i, j, v in gaunt.entries():
-                dense[k, i, j] = v
+        dense[ks, is_, js] = vals
         inner = max(1, 200 // n)
         r = {"l_max": L}
         r["numpy einsum (dense)"] = median_us(lambda: np.einsum("kij,i,j->k", dense, f, g, optimize=False), repeats, inner)
-        r["numpy dense (tensordot)"] = median_us(lambda: (dense @ g) @ f, repeats, inner)
+        r["numpy dense (matmul)"] = median_us(lambda: (dense @ g) @ f, repeats, inner)
+        want = np.einsum("kij,i,j->k", dense, f, g)
+        assert np.allclose(ylm.product(f, g, l_max=L), want, atol=1e-12)
         r["ylm product"] = median_us(lambda: ylm.product(f, g, l_max=L), repeats, inner)
         rows.append(r)
     return rows

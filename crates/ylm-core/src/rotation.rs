@@ -33,15 +33,16 @@
 //! # Cost
 //! Building the blocks is about $\tfrac{16}{3}L^3$ flops and stores $\tfrac23 L^3$ doubles;
 //! applying is $\tfrac23 L^3$ multiply-adds per channel. Above [`STORE_LIMIT`] stored values
-//! (l_max ≈ 370) the plan keeps only the angles and recomputes the blocks during each
-//! `apply`, so memory stays $O(L^2)$.
+//! (l_max ≈ 115) the plan keeps only the angles and, during each `apply`, runs the
+//! recurrence again and multiplies straight from its rows, so memory stays $O(L^2)$.
 
 use crate::error::{CoreError, Result};
 use crate::parallel::Threads;
 
-/// Largest number of stored block entries (f64) a plan keeps (256 MiB); larger plans
-/// recompute their blocks on every `apply`.
-pub const STORE_LIMIT: usize = 1 << 25;
+/// Largest number of block entries (f64) a plan keeps under [`Storage::Auto`] (8 MiB,
+/// l_max ≈ 115). Above it, filling fresh pages costs more than recomputing the rows during
+/// each `apply` (measured: l_max = 128 builds in 2.9 ms stored, applies in 2.1 ms on the fly).
+pub const STORE_LIMIT: usize = 1 << 20;
 
 /// Tolerance on $\lVert R^\top R - I\rVert_{\max}$ and $|\det R - 1|$ for a matrix to count
 /// as a rotation (float32 input rounded to f64 passes; anything visibly skewed does not).
@@ -214,6 +215,8 @@ pub struct WignerD {
     q: f64,
     /// √k for k = 0..=2 l_max + 2
     sqrt: Vec<f64>,
+    /// √(2 l_max + 2 − k), so √(j2 − k) for k = 0.. is the forward slice from 2 l_max + 2 − j2
+    sqrt_rev: Vec<f64>,
     /// integer j: rows m' = −1..=l_max+1 (slot m'+1), columns k = m + l at k+1 (col 0 = 0)
     even: Vec<f64>,
     /// half-integer j: rows m' = −½..=l_max+½ (slot m'+½), same column layout
@@ -233,6 +236,7 @@ impl WignerD {
             p,
             q,
             sqrt: (0..=2 * l_max + 2).map(|k| (k as f64).sqrt()).collect(),
+            sqrt_rev: (0..=2 * l_max + 2).map(|k| ((2 * l_max + 2 - k) as f64).sqrt()).collect(),
             even: vec![0.0; rows * width],
             odd: vec![0.0; rows * width],
             width,
@@ -279,7 +283,9 @@ impl WignerD {
         let i_lo = if integer { j2 / 2 } else { (j2 - 1) / 2 };
         let (src, dst) = if integer { (&self.odd, &mut self.even) } else { (&self.even, &mut self.odd) };
         let sq = &self.sqrt;
-        RisboRows { src, dst, sq, w, j2, i_lo, integer, p, q, inv }.run();
+        let top = 2 * self.l_max + 2;
+        let sq_rev = &self.sqrt_rev[top - j2..];
+        RisboRows { src, dst, sq, sq_rev, w, j2, i_lo, integer, p, q, inv }.run();
     }
 
     /// $d^l_{m'm}(\beta)$ of the current band, for $m' \ge -1$, $|m| \le l$.
@@ -305,6 +311,8 @@ struct RisboRows<'a> {
     src: &'a [f64],
     dst: &'a mut [f64],
     sq: &'a [f64],
+    /// √(j2 − k), k = 0..=j2
+    sq_rev: &'a [f64],
     w: usize,
     j2: usize,
     i_lo: usize,
@@ -316,7 +324,32 @@ struct RisboRows<'a> {
 
 impl RisboRows<'_> {
     fn run(self) {
-        pulp::Arch::new().dispatch(self)
+        // `mul_add` is one instruction under x86-64-v3 (AVX2 + FMA); without FMA it would be
+        // a libm call, so the portable fallback below uses plain multiply and add
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            return v3.vectorize(move || pulp::WithSimd::with_simd(self, v3));
+        }
+        self.portable()
+    }
+
+    fn portable(self) {
+        let RisboRows { src, dst, sq, sq_rev, w, j2, i_lo, integer, p, q, inv } = self;
+        let n = j2 + 1;
+        let (sk, sr) = (&sq[..n], &sq_rev[..n]);
+        for i in i_lo..=j2 {
+            let (new_slot, a_slot) = if integer { (i - j2 / 2 + 1, i - j2 / 2) } else { (i - (j2 - 1) / 2, i - (j2 - 1) / 2) };
+            let a = &src[a_slot * w..a_slot * w + n + 1];
+            let b = &src[(a_slot + 1) * w..(a_slot + 1) * w + n + 1];
+            let out = &mut dst[new_slot * w + 1..new_slot * w + 1 + n];
+            let (si, sji) = (sq[i], sq[j2 - i]);
+            let (c1, c2, c3, c4) = (si * p * inv, sji * q * inv, sji * p * inv, si * q * inv);
+            for k in 0..n {
+                let left = c1 * a[k] + c2 * b[k];
+                let right = c3 * b[k + 1] - c4 * a[k + 1];
+                out[k] = sk[k] * left + sr[k] * right;
+            }
+        }
     }
 }
 
@@ -324,16 +357,17 @@ impl pulp::WithSimd for RisboRows<'_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let RisboRows { src, dst, sq, w, j2, i_lo, integer, p, q, inv } = self;
+        let RisboRows { src, dst, sq, sq_rev, w, j2, i_lo, integer, p, q, inv } = self;
         let n = j2 + 1; // new columns k = 0..=j2
-        let sqk = &sq[..n];
+        let (sk, sr) = (&sq[..n], &sq_rev[..n]);
         for i in i_lo..=j2 {
             // row slots: new row i ↔ m' = i − j; old rows i−1 and i of d^{j−½}
-            // integer j:   new slot m'+1 = i − j2/2 + 1;   old (odd) slot of m'∓½: i−1 → i − j2/2, i → i − j2/2 + 1
-            // half j:      new slot m'+½ = i − (j2−1)/2;   old (even) slot of m'−½: (i−1) − (j2−1)/2 + 1, of m'+½: that + 1
+            // integer j:   new slot m'+1 = i − j2/2 + 1;   old (odd) slot of m'−½ is i − j2/2
+            // half j:      new slot m'+½ = i − (j2−1)/2;   old (even) slot of m'−½ is the same
             let (new_slot, a_slot) = if integer { (i - j2 / 2 + 1, i - j2 / 2) } else { (i - (j2 - 1) / 2, i - (j2 - 1) / 2) };
-            let a = &src[a_slot * w..a_slot * w + n + 1]; // old row i−1, stored at k+1
+            let a = &src[a_slot * w..a_slot * w + n + 1]; // old row i−1, column k at k+1
             let b = &src[(a_slot + 1) * w..(a_slot + 1) * w + n + 1]; // old row i
+            let (a0, a1, b0, b1) = (&a[..n], &a[1..n + 1], &b[..n], &b[1..n + 1]);
             let out = &mut dst[new_slot * w + 1..new_slot * w + 1 + n];
             let si = sq[i];
             let sji = sq[j2 - i];
@@ -341,14 +375,29 @@ impl pulp::WithSimd for RisboRows<'_> {
             let c2 = sji * q * inv;
             let c3 = sji * p * inv;
             let c4 = si * q * inv;
-            // new[k] = √k (c1 a[k−1] + c2 b[k−1]) + √(j2−k) (c3 b[k] − c4 a[k])
+            // new[k] = √k (c1 a[k−1] + c2 b[k−1]) + √(j2−k) (c3 b[k] − c4 a[k]); equal-length
+            // forward slices, so the loop has no bounds checks and vectorises
+            // (fused multiply-adds: this job runs with FMA enabled wherever the CPU has it)
             for k in 0..n {
-                let left = c1 * a[k] + c2 * b[k];
-                let right = c3 * b[k + 1] - c4 * a[k + 1];
-                out[k] = sqk[k] * left + sq[j2 - k] * right;
+                let left = c1.mul_add(a0[k], c2 * b0[k]);
+                let right = c3.mul_add(b1[k], -(c4 * a1[k]));
+                out[k] = sk[k].mul_add(left, sr[k] * right);
             }
         }
     }
+}
+
+/// Whether a plan keeps its per-band blocks or recomputes them on every apply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Storage {
+    /// Keep them while they fit in [`STORE_LIMIT`] values (they then stay in cache, so an
+    /// apply is only the multiply-adds), else recompute.
+    #[default]
+    Auto,
+    /// Always keep them ($\tfrac23 L^3$ values): fastest for many applies of one rotation.
+    Stored,
+    /// Never keep them: memory O(L²); every apply runs Risbo's recurrence again.
+    OnTheFly,
 }
 
 /// How a plan holds its per-band matrices.
@@ -395,7 +444,17 @@ impl Rotation {
             }
         }
         let matrix = euler_zyz_matrix(alpha, beta, gamma);
-        Ok(Self::build(alpha, beta, gamma, matrix, l_max, cs_phase, true))
+        Ok(Self::build(alpha, beta, gamma, matrix, l_max, cs_phase, Storage::Auto))
+    }
+
+    /// [`Self::from_euler_zyz`] with an explicit [`Storage`] policy.
+    ///
+    /// # Errors
+    /// As [`Self::from_euler_zyz`].
+    pub fn from_euler_zyz_with(alpha: f64, beta: f64, gamma: f64, l_max: usize, cs_phase: bool, storage: Storage) -> Result<Self> {
+        let r = Self::from_euler_zyz(alpha, beta, gamma, 0, cs_phase)?;
+        crate::sh::check_l_max(l_max as i64)?;
+        Ok(Self::build(alpha, beta, gamma, r.matrix, l_max, cs_phase, storage))
     }
 
     /// The rotation with 3×3 matrix `r` (row-major, acting on column vectors).
@@ -407,7 +466,7 @@ impl Rotation {
         crate::sh::check_l_max(l_max as i64)?;
         check_rotation_matrix(&r)?;
         let (a, b, g) = matrix_to_euler_zyz(&r);
-        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), l_max, cs_phase, true))
+        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), l_max, cs_phase, Storage::Auto))
     }
 
     /// The rotation of the quaternion $q = (w, x, y, z)$, scalar first (normalised first).
@@ -418,14 +477,14 @@ impl Rotation {
         crate::sh::check_l_max(l_max as i64)?;
         let r = quaternion_matrix(q)?;
         let (a, b, g) = matrix_to_euler_zyz(&r);
-        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), l_max, cs_phase, true))
+        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), l_max, cs_phase, Storage::Auto))
     }
 
-    fn build(alpha: f64, beta: f64, gamma: f64, matrix: [[f64; 3]; 3], l_max: usize, cs_phase: bool, store: bool) -> Self {
+    fn build(alpha: f64, beta: f64, gamma: f64, matrix: [[f64; 3]; 3], l_max: usize, cs_phase: bool, storage: Storage) -> Self {
         let trig = |a: f64| (0..=l_max).map(|m| { let (s, c) = (m as f64 * a).sin_cos(); (c, s) }).collect::<Vec<_>>();
         let blocks = if beta == 0.0 {
             Blocks::None
-        } else if store && block_offset(l_max + 1) <= STORE_LIMIT {
+        } else if storage == Storage::Stored || (storage == Storage::Auto && block_offset(l_max + 1) <= STORE_LIMIT) {
             let mut data = vec![0.0; block_offset(l_max + 1)];
             let mut d = WignerD::new(beta, l_max);
             for l in 0..=l_max {
@@ -519,7 +578,7 @@ impl Rotation {
         }
         let r = matmul3(&self.matrix, &other.matrix);
         let (a, b, g) = matrix_to_euler_zyz(&r);
-        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), self.l_max, self.cs_phase, true))
+        Ok(Self::build(a, b, g, euler_zyz_matrix(a, b, g), self.l_max, self.cs_phase, Storage::Auto))
     }
 
     /// The dense $(2l+1)\times(2l+1)$ matrix of band `l` in index order $m = -l..=l$
@@ -641,15 +700,11 @@ impl Rotation {
             Blocks::OnTheFly => {
                 let mut d = WignerD::new(self.beta, self.l_max);
                 let mut scratch = Scratch::new(self.l_max, c);
-                let mut cb = vec![0.0; (self.l_max + 1) * (self.l_max + 1)];
-                let mut sb = vec![0.0; self.l_max * self.l_max];
                 let mut start = 0;
                 for l in 0..=self.l_max {
                     d.advance();
-                    let (cbl, sbl) = (&mut cb[..(l + 1) * (l + 1)], &mut sb[..l * l]);
-                    fill_blocks(&d, l, self.cs_phase, cbl, sbl);
                     let len = (2 * l + 1) * c;
-                    self.apply_band(l, Some((cbl, sbl)), &coeffs[start..start + len], &mut out[start..start + len], c, &mut scratch);
+                    self.apply_band_rows(l, &d, &coeffs[start..start + len], &mut out[start..start + len], c, &mut scratch);
                     start += len;
                 }
             }
@@ -738,18 +793,80 @@ impl Rotation {
     }
 }
 
+impl Rotation {
+    /// One band straight from Wigner's rows, without forming the blocks (on-the-fly plans):
+    /// $C_{m'\cdot}\,x_c = d_{m'\cdot}\cdot u$ and $S_{m'\cdot}\,x_s = d_{m'\cdot}\cdot v$ with the
+    /// symmetrised vectors $u_{\pm m} = (\pm1)^m x_{c,m}$, $u_0 = \sqrt2\,x_{c,0}$ and
+    /// $v_{\pm m} = \pm(\pm1)^m x_{s,m}$, $v_0 = 0$ (the block formulas in the module docs
+    /// regrouped): two contiguous dot products of length 2l+1 per output row.
+    fn apply_band_rows(&self, l: usize, d: &WignerD, x: &[f64], y: &mut [f64], c: usize, s: &mut Scratch) {
+        let li = l as i64;
+        let at = |m: i64| ((m + li) as usize) * c;
+        let flip = |m: usize| if !self.cs_phase && m % 2 == 1 { -1.0 } else { 1.0 };
+        let w = (2 * l + 1) * c;
+        let (u, v) = (&mut s.u[..w], &mut s.v[..w]);
+        // Z(γ), the phase flip, and the symmetrised vectors
+        for ch in 0..c {
+            u[l * c + ch] = std::f64::consts::SQRT_2 * x[at(0) + ch];
+            v[l * c + ch] = 0.0;
+        }
+        let mut sign = -1.0;
+        for m in 1..=l {
+            let (cg, sg) = self.zg[m];
+            let (p, n) = (at(m as i64), at(-(m as i64)));
+            let f = flip(m);
+            for ch in 0..c {
+                let (a, b) = (x[p + ch], x[n + ch]);
+                let xc = (a * cg - b * sg) * f;
+                let xs = (a * sg + b * cg) * f;
+                u[(l + m) * c + ch] = xc;
+                u[(l - m) * c + ch] = sign * xc;
+                v[(l + m) * c + ch] = xs;
+                v[(l - m) * c + ch] = -sign * xs;
+            }
+            sign = -sign;
+        }
+        let (yc, ys) = (&mut s.yc[..(l + 1) * c], &mut s.ys[..l.max(1) * c]);
+        for mp in 0..=l {
+            let row = d.row(mp as i64);
+            matmul(row, u, &mut yc[mp * c..(mp + 1) * c], 2 * l + 1, c);
+            if mp == 0 {
+                yc[..c].iter_mut().for_each(|t| *t *= std::f64::consts::FRAC_1_SQRT_2);
+            } else {
+                matmul(row, v, &mut ys[(mp - 1) * c..mp * c], 2 * l + 1, c);
+            }
+        }
+        // phase flip back, Z(α), scatter
+        y[at(0)..at(0) + c].copy_from_slice(&yc[..c]);
+        for m in 1..=l {
+            let (ca, sa) = self.za[m];
+            let (p, n) = (at(m as i64), at(-(m as i64)));
+            let f = flip(m);
+            for ch in 0..c {
+                let (a, b) = (yc[m * c + ch] * f, ys[(m - 1) * c + ch] * f);
+                y[p + ch] = a * ca - b * sa;
+                y[n + ch] = a * sa + b * ca;
+            }
+        }
+    }
+}
+
 /// Per-thread buffers of one band.
 struct Scratch {
     xc: Vec<f64>,
     xs: Vec<f64>,
     yc: Vec<f64>,
     ys: Vec<f64>,
+    /// (2l+1, C) symmetrised inputs of [`Rotation::apply_band_rows`]
+    u: Vec<f64>,
+    v: Vec<f64>,
 }
 
 impl Scratch {
     fn new(l_max: usize, c: usize) -> Self {
         let n = (l_max + 1) * c;
-        Scratch { xc: vec![0.0; n], xs: vec![0.0; n], yc: vec![0.0; n], ys: vec![0.0; n] }
+        let w = (2 * l_max + 1) * c;
+        Scratch { xc: vec![0.0; n], xs: vec![0.0; n], yc: vec![0.0; n], ys: vec![0.0; n], u: vec![0.0; w], v: vec![0.0; w] }
     }
 }
 
@@ -816,32 +933,20 @@ fn fill_blocks(d: &WignerD, l: usize, cs_phase: bool, c: &mut [f64], s: &mut [f6
     let sqrt2 = std::f64::consts::SQRT_2;
     for mp in 0..=l {
         let row = d.row(mp as i64); // d_{m', m} at m + l
-        for m in 0..=l {
-            let v = if m == 0 {
-                let d0 = row[l];
-                if mp == 0 { d0 } else { sqrt2 * d0 }
-            } else {
-                let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
-                let sum = row[l + m] + sign * row[l - m];
-                if mp == 0 { sum / sqrt2 } else { sum }
-            };
-            c[mp * n + m] = v;
-            if mp > 0 && m > 0 {
-                let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
-                s[(mp - 1) * l + (m - 1)] = row[l + m] - sign * row[l - m];
+        let (neg, pos) = (&row[..l], &row[l + 1..]); // m = −l..−1 and 1..=l
+        let crow = &mut c[mp * n..(mp + 1) * n];
+        // (−1)^{m'+m} conjugates both blocks when the phase is off
+        let flip = |m: usize| if !cs_phase && (mp + m) % 2 == 1 { -1.0 } else { 1.0 };
+        crow[0] = if mp == 0 { row[l] } else { sqrt2 * row[l] * flip(0) };
+        let scale = if mp == 0 { std::f64::consts::FRAC_1_SQRT_2 } else { 1.0 };
+        let mut sign = -1.0; // (−1)^m for m = 1
+        for m in 1..=l {
+            let (a, b) = (pos[m - 1], sign * neg[l - m]);
+            crow[m] = (a + b) * scale * flip(m);
+            if mp > 0 {
+                s[(mp - 1) * l + (m - 1)] = (a - b) * flip(m);
             }
-        }
-    }
-    if !cs_phase {
-        for mp in 0..=l {
-            for m in 0..=l {
-                if (mp + m) % 2 == 1 {
-                    c[mp * n + m] = -c[mp * n + m];
-                    if mp > 0 && m > 0 {
-                        s[(mp - 1) * l + (m - 1)] = -s[(mp - 1) * l + (m - 1)];
-                    }
-                }
-            }
+            sign = -sign;
         }
     }
 }
