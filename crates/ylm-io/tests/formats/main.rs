@@ -1,0 +1,7 @@
+//! Integration tests for every format in ylm-io, one module per format.
+
+mod common;
+mod hdr;
+mod npy;
+mod pfm;
+mod png;
