@@ -8,6 +8,7 @@ mod chart;
 #[allow(dead_code)] // a general expression module; its whole API is unit-tested
 mod expr;
 mod figures;
+mod light;
 mod output;
 mod rotate;
 
@@ -67,6 +68,37 @@ enum Command {
         #[arg(short, long, default_value = "approx.png")]
         output: PathBuf,
     },
+    /// Project an environment map (.hdr, .pfm, .png) onto SH lighting coefficients and write
+    /// coefficients.json and coefficients.npy, each texel weighted by its exact solid angle.
+    Light {
+        /// Input environment map.
+        input: PathBuf,
+        /// Largest degree.
+        #[arg(long, default_value_t = 2)]
+        l_max: usize,
+        /// Layout; `auto` reads it from the aspect ratio (2:1 lat-long, 1:1 angular map,
+        /// 3:4 vertical cross, 4:3 horizontal cross).
+        #[arg(long, value_enum, default_value_t = light::LayoutArg::Auto)]
+        layout: light::LayoutArg,
+        /// Frame of the output coefficients: z (ylm's, +z up) or y (engines, +y up).
+        #[arg(long, value_enum, default_value_t = light::UpArg::Z)]
+        up: light::UpArg,
+        /// Convolve with the clamped cosine: irradiance instead of radiance.
+        #[arg(long)]
+        irradiance: bool,
+        /// Non-finite pixels: error (default) or treat as zero.
+        #[arg(long, value_enum, default_value_t = light::NanArg::Error)]
+        nan: light::NanArg,
+        /// Set negative pixel values (left by lossy codecs) to zero.
+        #[arg(long)]
+        clamp_negative: bool,
+        /// Coefficients without the Condon–Shortley phase.
+        #[arg(long)]
+        no_cs_phase: bool,
+        /// Output directory.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Rotate SH coefficients (a coefficients.json) and record the rotation in its
     /// conventions. Active: the function turns, f'(x) = f(R⁻¹x).
     Rotate {
@@ -105,6 +137,11 @@ fn main() -> ExitCode {
             })
         }
         Command::Approx { basis, n, function, domain, m, output } => approx::run(basis, n, &function, &domain, m, &output),
+        Command::Light { input, l_max, layout, up, irradiance, nan, clamp_negative, no_cs_phase, output } => light::run(
+            &input,
+            &light::Options { l_max, layout, up, irradiance, nan, clamp_negative, no_cs_phase },
+            &output,
+        ),
         Command::Rotate { input, euler, quaternion, matrix, radians, output } => rotate::run(
             &input,
             rotate::Spec { euler: euler.as_deref(), quaternion: quaternion.as_deref(), matrix: matrix.as_deref(), radians },

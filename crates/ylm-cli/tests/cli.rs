@@ -213,3 +213,78 @@ fn rotate_then_inverse_is_lossless_and_bad_input_writes_nothing() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected 9 rows"));
     assert!(!bad_out.exists());
 }
+
+fn write_hdr(path: &std::path::Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3]) {
+    let mut img = ylm_io::Image::new(w, h, 3);
+    for y in 0..h {
+        for x in 0..w {
+            img.pixel_mut(x, y).copy_from_slice(&f(x, y));
+        }
+    }
+    std::fs::write(path, ylm_io::hdr::encode(&img).unwrap()).unwrap();
+}
+
+/// `ylm light` on a constant lat-long map: c₀₀ = √(4π)·value per channel (RGBE stores 1, 2,
+/// 3 exactly), the conventions recorded, the .npy beside it; `--irradiance` multiplies c₀₀
+/// by π (the clamped cosine's â₀).
+#[test]
+fn light_projects_a_constant_map_and_records_conventions() {
+    let env = tmp("const.hdr");
+    write_hdr(&env, 64, 32, |_, _| [1.0, 2.0, 3.0]);
+    for (flag, scale, quantity) in [(None, 1.0, "radiance"), (Some("--irradiance"), std::f64::consts::PI, "irradiance")] {
+        let out = tmp(&format!("light-{quantity}"));
+        let mut cmd = ylm();
+        cmd.arg("light").arg(&env).args(["--l-max", "2", "-o"]).arg(&out);
+        if let Some(f) = flag {
+            cmd.arg(f);
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("coefficients.json")).unwrap()).unwrap();
+        assert_eq!(v["channels"], serde_json::json!(["R", "G", "B"]));
+        assert_eq!(v["conventions"]["quantity"], quantity);
+        assert_eq!(v["conventions"]["layout"], "latlong");
+        assert_eq!(v["conventions"]["cs_phase"], true);
+        for ch in 0..3 {
+            let want = (ch + 1) as f64 * (4.0 * std::f64::consts::PI).sqrt() * scale;
+            let got = v["coefficients"][0][ch].as_f64().unwrap();
+            assert!((got - want).abs() < 1e-12 * want, "{quantity} ch {ch}: {got} vs {want}");
+        }
+        let npy = ylm_io::npy::read(out.join("coefficients.npy")).unwrap();
+        assert_eq!(npy.shape, vec![9, 3]);
+    }
+}
+
+/// A bright top band (towards ylm's +z) is "up": with `--up y` it shows in y_1^{-1} (∝ −y
+/// with the phase, so negative), with the default `--up z` in y_1^0 (∝ z, positive).
+#[test]
+fn light_up_axis_moves_the_sky_to_y() {
+    let env = tmp("sky.hdr");
+    write_hdr(&env, 64, 32, |_, y| if y < 8 { [5.0; 3] } else { [0.5; 3] });
+    let read = |up: &str| -> Vec<f64> {
+        let out = tmp(&format!("sky-{up}"));
+        let o = ylm().arg("light").arg(&env).args(["--l-max", "1", "--up", up, "-o"]).arg(&out).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("coefficients.json")).unwrap()).unwrap();
+        (0..4).map(|i| v["coefficients"][i][0].as_f64().unwrap()).collect()
+    };
+    let z = read("z");
+    let y = read("y");
+    assert!(z[2] > 1.0 && z[1].abs() < 1e-9 && z[3].abs() < 1e-9, "{z:?}");
+    assert!((y[1] + z[2]).abs() < 1e-12 && y[2].abs() < 1e-12 && y[3].abs() < 1e-12, "{y:?}");
+}
+
+#[test]
+fn light_rejects_bad_files_without_writing() {
+    let bad = tmp("bad.hdr");
+    std::fs::write(&bad, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 100000\n\x02\x02").unwrap();
+    let out = tmp("bad-out");
+    let o = ylm().arg("light").arg(&bad).arg("-o").arg(&out).output().unwrap();
+    assert!(!o.status.success());
+    assert!(!out.join("coefficients.json").exists());
+    let odd = tmp("odd.hdr");
+    write_hdr(&odd, 30, 7, |_, _| [1.0; 3]);
+    let o = ylm().arg("light").arg(&odd).arg("-o").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("30 × 7"), "{err}");
+}

@@ -15,6 +15,7 @@
 
 pub mod basis;
 pub mod convolution;
+pub mod envmap;
 pub mod error;
 pub mod grid;
 pub mod index;

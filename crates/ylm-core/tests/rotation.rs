@@ -232,3 +232,21 @@ fn bad_input_is_a_clear_error() {
     let e = a.apply(&[0.0; 16], 1, T1).unwrap_err().to_string();
     assert!(e.contains("(9,)"), "{e}");
 }
+
+#[test]
+fn stored_and_on_the_fly_plans_agree() {
+    use ylm_core::rotation::Storage;
+    let l_max = 40;
+    let c = coeffs(l_max, 3, 12);
+    for cs in [true, false] {
+        let a = Rotation::from_euler_zyz_with(0.7, 2.4, -0.3, l_max, cs, Storage::Stored).unwrap();
+        let b = Rotation::from_euler_zyz_with(0.7, 2.4, -0.3, l_max, cs, Storage::OnTheFly).unwrap();
+        assert!(a.is_stored() && !b.is_stored());
+        let err = max_abs_diff(&a.apply(&c, 3, T1).unwrap(), &b.apply(&c, 3, T1).unwrap());
+        assert!(err < 1e-13, "cs={cs}: {err:e}");
+        // and the band matrices of both are the same orthogonal matrix
+        assert!(max_abs_diff(&a.band_matrix(17).unwrap(), &b.band_matrix(17).unwrap()) < 1e-14);
+        assert!(max_abs_diff(&a.inverse().apply(&a.apply(&c, 3, T1).unwrap(), 3, T1).unwrap(), &c) < 1e-13);
+        assert!(max_abs_diff(&b.inverse().apply(&b.apply(&c, 3, T1).unwrap(), 3, T1).unwrap(), &c) < 1e-13);
+    }
+}

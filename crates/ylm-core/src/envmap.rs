@@ -1,0 +1,423 @@
+//! Environment-map layouts: where each texel looks, its exact solid angle, and the
+//! projection of a whole map onto SH. Pure maths on pixel arrays (no files; see `ylm-io`).
+//!
+//! # Frames (docs/CONVENTIONS.md, "Environment maps")
+//! Every layout maps texel centres to unit directions in **ylm's frame** (+z up). The
+//! layouts that come from y-up tools (OpenGL cube maps, Debevec's angular probes) are
+//! defined in their native y-up frame $(x, y, z)_n$ and brought to ylm's frame by the
+//! documented map $(x, y, z)_n \mapsto (x, -z, y)$, so "up" in the picture is +z here.
+//! Images are row-major from the top row, channel-minor: `pixel[(row·W + col)·C + c]`.
+//!
+//! - **Lat-long** (equirectangular), H × W: row r at $\theta = \pi(r+\frac12)/H$ from +z,
+//!   column j at $\phi = 2\pi(j+\frac12)/W$ from +x towards +y (the [`RingGrid::equirect`]
+//!   grid). Texel solid angle: the exact band integral
+//!   $(\cos\theta_{r} - \cos\theta_{r+1})\,2\pi/W$.
+//! - **Angular map** (Debevec's light probe), square N × N: $(u, v) \in [-1, 1]^2$ with u to
+//!   the right and v up, $r = \sqrt{u^2+v^2} \le 1$, native direction
+//!   $(\frac uv \ldots) = (\sin(\pi r)\,u/r,\ \sin(\pi r)\,v/r,\ -\cos(\pi r))$: the centre looks
+//!   along −z_n (forward), the rim is +z_n. Solid angle element
+//!   $d\omega = \pi\,\frac{\sin\pi r}{r}\,du\,dv$, integrated over each texel by an 8 × 8
+//!   Gauss–Legendre rule on the part inside the disc (texels outside weigh 0).
+//! - **Cube map**, six square faces in OpenGL order +x, −x, +y, −y, +z, −z (native frame),
+//!   face coordinates $(s, t) \in [-1, 1]^2$ with the OpenGL table (s right, t down on the
+//!   face image). Texel solid angle in closed form from the corner function
+//!   $F(s, t) = \operatorname{atan2}(st, \sqrt{s^2+t^2+1})$:
+//!   $\Omega = F(s_1, t_1) - F(s_0, t_1) - F(s_1, t_0) + F(s_0, t_0)$.
+//!   Crosses: vertical cross (3 × 4 faces: +y on top, then −x, +z, +x, then −y, then −z
+//!   stored upside down, as Debevec's `*_cross.hdr`) and horizontal cross (4 × 3:
+//!   +y, then −x +z +x −z, then −y).
+//!
+//! Every layout's weights total 4π to rounding (tested).
+
+use crate::error::{CoreError, Result};
+use crate::grid::RingGrid;
+use crate::parallel::Threads;
+use crate::sh::ShEval;
+use crate::sht::ShtPlan;
+use std::f64::consts::PI;
+
+/// Native y-up direction → ylm's frame: $(x, y, z)_n \mapsto (x, -z, y)$.
+#[inline]
+pub fn from_y_up(d: [f64; 3]) -> [f64; 3] {
+    [d[0], -d[2], d[1]]
+}
+
+/// The six cube faces in OpenGL order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Face {
+    PosX,
+    NegX,
+    PosY,
+    NegY,
+    PosZ,
+    NegZ,
+}
+
+impl Face {
+    /// All faces in OpenGL order.
+    pub const ALL: [Face; 6] = [Face::PosX, Face::NegX, Face::PosY, Face::NegY, Face::PosZ, Face::NegZ];
+
+    /// Native (y-up) direction of face coordinates (s, t) ∈ [−1, 1]², not normalised
+    /// (OpenGL 4.6 spec, table 8.19, inverted: major axis ±1, s right, t down).
+    pub fn direction(self, s: f64, t: f64) -> [f64; 3] {
+        match self {
+            Face::PosX => [1.0, -t, -s],
+            Face::NegX => [-1.0, -t, s],
+            Face::PosY => [s, 1.0, t],
+            Face::NegY => [s, -1.0, -t],
+            Face::PosZ => [s, -t, 1.0],
+            Face::NegZ => [-s, -t, -1.0],
+        }
+    }
+}
+
+/// How the texels of an image are laid out on the sphere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Equirectangular, any H × W (conventionally W = 2H).
+    LatLong,
+    /// Debevec's angular map, square.
+    Angular,
+    /// Six faces in one image as a vertical cross, W : H = 3 : 4.
+    VerticalCross,
+    /// Six faces in one image as a horizontal cross, W : H = 4 : 3.
+    HorizontalCross,
+}
+
+impl Layout {
+    /// Name as the CLI spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::LatLong => "latlong",
+            Layout::Angular => "angular",
+            Layout::VerticalCross => "vcross",
+            Layout::HorizontalCross => "hcross",
+        }
+    }
+
+    /// The layout an image of this size most likely is: 2:1 lat-long, 1:1 angular map,
+    /// 3:4 vertical cross, 4:3 horizontal cross.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidArgument`] for any other aspect ratio (name it with an override).
+    pub fn detect(width: usize, height: usize) -> Result<Layout> {
+        if width == 0 || height == 0 {
+            return Err(CoreError::InvalidArgument { name: "image", message: format!("expected a non-empty image, got {width} × {height}") });
+        }
+        Ok(match (width, height) {
+            (w, h) if w == 2 * h => Layout::LatLong,
+            (w, h) if w == h => Layout::Angular,
+            (w, h) if 4 * w == 3 * h && w % 3 == 0 => Layout::VerticalCross,
+            (w, h) if 3 * w == 4 * h && h % 3 == 0 => Layout::HorizontalCross,
+            _ => {
+                return Err(CoreError::InvalidArgument {
+                    name: "layout",
+                    message: format!(
+                        "cannot tell the layout of a {width} × {height} image (expected 2:1 lat-long, 1:1 angular, 3:4 vertical cross or 4:3 horizontal cross); name it explicitly"
+                    ),
+                })
+            }
+        })
+    }
+
+    /// Check that an image of this size fits the layout; returns the cube face size for
+    /// crosses (0 otherwise).
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidArgument`] naming the expected proportions.
+    pub fn check(self, width: usize, height: usize) -> Result<usize> {
+        let bad = |want: &str| {
+            Err(CoreError::InvalidArgument { name: "layout", message: format!("a {} image must be {want}, got {width} × {height}", self.name()) })
+        };
+        if width == 0 || height == 0 {
+            return bad("non-empty");
+        }
+        match self {
+            Layout::LatLong => Ok(0),
+            Layout::Angular => if width == height { Ok(0) } else { bad("square") },
+            Layout::VerticalCross => if width % 3 == 0 && 4 * (width / 3) == height { Ok(width / 3) } else { bad("3n wide and 4n high") },
+            Layout::HorizontalCross => if height % 3 == 0 && 4 * (height / 3) == width { Ok(height / 3) } else { bad("4n wide and 3n high") },
+        }
+    }
+}
+
+/// Exact solid angle of the cube-face texel $[s_0, s_1] \times [t_0, t_1]$ (unit-distance face).
+pub fn cube_texel_solid_angle(s0: f64, s1: f64, t0: f64, t1: f64) -> f64 {
+    let f = |s: f64, t: f64| (s * t).atan2((s * s + t * t + 1.0).sqrt());
+    f(s1, t1) - f(s0, t1) - f(s1, t0) + f(s0, t0)
+}
+
+/// Which face a cross cell (column, row in units of faces) holds, and whether it is stored
+/// rotated by 180° (the −z face of a vertical cross).
+fn cross_cell(layout: Layout, cx: usize, cy: usize) -> Option<(Face, bool)> {
+    match layout {
+        Layout::VerticalCross => match (cx, cy) {
+            (1, 0) => Some((Face::PosY, false)),
+            (0, 1) => Some((Face::NegX, false)),
+            (1, 1) => Some((Face::PosZ, false)),
+            (2, 1) => Some((Face::PosX, false)),
+            (1, 2) => Some((Face::NegY, false)),
+            (1, 3) => Some((Face::NegZ, true)),
+            _ => None,
+        },
+        Layout::HorizontalCross => match (cx, cy) {
+            (1, 0) => Some((Face::PosY, false)),
+            (0, 1) => Some((Face::NegX, false)),
+            (1, 1) => Some((Face::PosZ, false)),
+            (2, 1) => Some((Face::PosX, false)),
+            (3, 1) => Some((Face::NegZ, false)),
+            (1, 2) => Some((Face::NegY, false)),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// Direction (ylm frame, unit) and exact solid angle of every texel, row-major from the
+/// top; texels that belong to no direction (outside the angular disc, empty cross cells)
+/// get weight 0 and direction +z.
+///
+/// # Shapes
+/// Returns (directions (H·W·3,), weights (H·W,)).
+///
+/// # Errors
+/// As [`Layout::check`].
+pub fn texels(layout: Layout, width: usize, height: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    let face = layout.check(width, height)?;
+    let n = width.checked_mul(height).ok_or_else(|| CoreError::OutputTooLarge { what: "texels", elements: width as u128 * height as u128 })?;
+    let mut dirs = vec![0.0; 3 * n];
+    let mut w = vec![0.0; n];
+    let unit = |d: [f64; 3]| {
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        [d[0] / r, d[1] / r, d[2] / r]
+    };
+    match layout {
+        Layout::LatLong => {
+            let grid = RingGrid::equirect(height, width)?;
+            let d = grid.directions();
+            dirs.copy_from_slice(&d);
+            for r in 0..height {
+                let wr = grid.weights[r];
+                w[r * width..(r + 1) * width].fill(wr);
+            }
+        }
+        Layout::Angular => {
+            let (gx, gw) = crate::quadrature::gauss_legendre(8);
+            let h = 2.0 / width as f64;
+            for row in 0..height {
+                for col in 0..width {
+                    let (u0, v0) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
+                    let (uc, vc) = (u0 + 0.5 * h, v0 - 0.5 * h);
+                    let i = row * width + col;
+                    let r = uc.hypot(vc);
+                    let d = if r > 1e-300 {
+                        let (s, c) = (PI * r.min(1.0)).sin_cos();
+                        [s * uc / r, s * vc / r, -c]
+                    } else {
+                        [0.0, 0.0, -1.0]
+                    };
+                    let d = from_y_up(d);
+                    // ∫∫ π sin(πr)/r over the texel ∩ disc: 8×8 Gauss–Legendre, on 16×16
+                    // sub-cells for texels the rim crosses (the integrand has a kink there)
+                    let corners = [(u0, v0), (u0 + h, v0), (u0, v0 - h), (u0 + h, v0 - h)].map(|(a, b)| a.hypot(b));
+                    let straddles = corners.iter().any(|&c| c > 1.0) && corners.iter().any(|&c| c < 1.0);
+                    let sub = if straddles { 16 } else { 1 };
+                    let hs = h / sub as f64;
+                    let mut acc = 0.0;
+                    for sy in 0..sub {
+                        for sx in 0..sub {
+                            let (cu, cv) = (u0 + (sx as f64 + 0.5) * hs, v0 - (sy as f64 + 0.5) * hs);
+                            for (a, wa) in gx.iter().zip(&gw) {
+                                for (b, wb) in gx.iter().zip(&gw) {
+                                    let rr = (cu + 0.5 * hs * a).hypot(cv + 0.5 * hs * b);
+                                    if rr <= 1.0 {
+                                        let j = if rr > 1e-300 { PI * (PI * rr).sin() / rr } else { PI * PI };
+                                        acc += wa * wb * j * 0.25 * hs * hs;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    w[i] = acc;
+                    dirs[3 * i..3 * i + 3].copy_from_slice(&d);
+                }
+            }
+        }
+        Layout::VerticalCross | Layout::HorizontalCross => {
+            let h = 2.0 / face as f64;
+            for row in 0..height {
+                for col in 0..width {
+                    let i = row * width + col;
+                    let Some((f, flipped)) = cross_cell(layout, col / face, row / face) else {
+                        dirs[3 * i + 2] = 1.0;
+                        continue;
+                    };
+                    let (mut x, mut y) = (col % face, row % face);
+                    if flipped {
+                        x = face - 1 - x;
+                        y = face - 1 - y;
+                    }
+                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
+                    let d = unit(f.direction(s0 + 0.5 * h, t0 + 0.5 * h));
+                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(d));
+                    w[i] = cube_texel_solid_angle(s0, s0 + h, t0, t0 + h);
+                }
+            }
+        }
+    }
+    Ok((dirs, w))
+}
+
+/// What to do with non-finite pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NanPolicy {
+    /// Fail, naming the first bad pixel.
+    #[default]
+    Error,
+    /// Treat them as 0.
+    Zero,
+}
+
+/// Project an environment map onto real SH: $c_{lm,ch} = \sum_i \Omega_i\,L_{i,ch}\,y_l^m(\mathbf d_i)$,
+/// each texel weighted by its exact solid angle. Lat-long maps take the fast ring transform
+/// ([`ShtPlan::analysis`] on [`RingGrid::equirect`], O(L·H·W)); the others are a direct sum,
+/// O(L²·H·W), in bounded chunks.
+///
+/// # Shapes
+/// `pixels`: (H, W, C) row-major from the top, f32 linear radiance; returns (n, C) f64,
+/// n = (l_max+1)².
+///
+/// # Errors
+/// [`CoreError::ShapeMismatch`]; layout errors as [`Layout::check`]; a non-finite pixel under
+/// [`NanPolicy::Error`] is [`CoreError::NonFinite`] with the row-major pixel index as `row`.
+#[allow(clippy::too_many_arguments)]
+pub fn project(
+    pixels: &[f32],
+    width: usize,
+    height: usize,
+    channels: usize,
+    layout: Layout,
+    l_max: usize,
+    cs_phase: bool,
+    nan: NanPolicy,
+    threads: Threads,
+) -> Result<Vec<f64>> {
+    crate::sh::check_l_max(l_max as i64)?;
+    layout.check(width, height)?;
+    let n_pix = width * height;
+    if channels == 0 || pixels.len() != n_pix * channels {
+        return Err(CoreError::ShapeMismatch {
+            what: "environment map pixels",
+            expected: format!("({height}, {width}, C) = {} values for C = {channels}", n_pix * channels),
+            got: format!("{} values", pixels.len()),
+        });
+    }
+    let value = |i: usize| -> Result<f64> {
+        let v = pixels[i] as f64;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            match nan {
+                NanPolicy::Error => Err(CoreError::NonFinite { what: "pixel (row-major index)", row: i / channels }),
+                NanPolicy::Zero => Ok(0.0),
+            }
+        }
+    };
+    let n = (l_max + 1) * (l_max + 1);
+    if layout == Layout::LatLong {
+        let samples = (0..pixels.len()).map(value).collect::<Result<Vec<f64>>>()?;
+        let plan = ShtPlan::new(RingGrid::equirect(height, width)?, l_max, cs_phase)?;
+        let mut out = vec![0.0; n * channels];
+        plan.analysis(&samples, &mut out, channels, threads)?;
+        return Ok(out);
+    }
+    let (dirs, w) = texels(layout, width, height)?;
+    let eval = ShEval::<f64>::new(l_max, cs_phase, false)?;
+    let mut out = vec![0.0; n * channels];
+    const CHUNK: usize = 1024;
+    let mut y = vec![0.0; CHUNK * n];
+    let mut idx: Vec<usize> = Vec::with_capacity(CHUNK);
+    let mut sel: Vec<f64> = Vec::with_capacity(3 * CHUNK);
+    let mut start = 0;
+    while start < n_pix {
+        let end = (start + CHUNK).min(n_pix);
+        idx.clear();
+        sel.clear();
+        for i in start..end {
+            if w[i] > 0.0 {
+                idx.push(i);
+                sel.extend_from_slice(&dirs[3 * i..3 * i + 3]);
+            }
+        }
+        let k = idx.len();
+        if k > 0 {
+            eval.eval_xyz_into(&sel, &mut y[..k * n], None, threads)?;
+            for (row, &i) in idx.iter().enumerate() {
+                let yr = &y[row * n..(row + 1) * n];
+                for ch in 0..channels {
+                    let lw = value(i * channels + ch)? * w[i];
+                    if lw != 0.0 {
+                        for (o, yv) in out.iter_mut().skip(ch).step_by(channels).zip(yr) {
+                            *o += lw * yv;
+                        }
+                    }
+                }
+            }
+        }
+        start = end;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_total_four_pi() {
+        for (layout, w, h) in [
+            (Layout::LatLong, 64, 32),
+            (Layout::Angular, 64, 64),
+            (Layout::VerticalCross, 48, 64),
+            (Layout::HorizontalCross, 64, 48),
+        ] {
+            let (_, wt) = texels(layout, w, h).unwrap();
+            let total: f64 = wt.iter().sum();
+            let tol = if layout == Layout::Angular { 1e-7 } else { 1e-12 };
+            assert!((total - 4.0 * PI).abs() < tol, "{layout:?}: {total}");
+        }
+    }
+
+    #[test]
+    fn cube_faces_are_orthonormal_and_right_handed() {
+        // OpenGL: face +x at (s, t) = (0, 0) looks along +x; s increases towards −z, t towards −y
+        assert_eq!(Face::PosX.direction(0.0, 0.0), [1.0, 0.0, 0.0]);
+        assert_eq!(Face::PosX.direction(1.0, 0.0), [1.0, 0.0, -1.0]);
+        assert_eq!(Face::PosZ.direction(1.0, 1.0), [1.0, -1.0, 1.0]);
+        // adjacent faces meet: the right edge of +z is the left edge of +x
+        for t in [-0.5, 0.0, 0.7] {
+            assert_eq!(Face::PosZ.direction(1.0, t), Face::PosX.direction(-1.0, t));
+            assert_eq!(Face::NegX.direction(1.0, t), Face::PosZ.direction(-1.0, t));
+            assert_eq!(Face::PosX.direction(1.0, t), Face::NegZ.direction(-1.0, t));
+        }
+        // the top edge of +z meets the bottom edge of +y
+        for s in [-0.5, 0.3] {
+            assert_eq!(Face::PosZ.direction(s, -1.0), Face::PosY.direction(s, 1.0));
+        }
+    }
+
+    #[test]
+    fn cube_texel_solid_angle_closed_form() {
+        // one whole face is 4π/6
+        assert!((cube_texel_solid_angle(-1.0, 1.0, -1.0, 1.0) - 4.0 * PI / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn detect_by_aspect() {
+        assert_eq!(Layout::detect(200, 100).unwrap(), Layout::LatLong);
+        assert_eq!(Layout::detect(100, 100).unwrap(), Layout::Angular);
+        assert_eq!(Layout::detect(300, 400).unwrap(), Layout::VerticalCross);
+        assert_eq!(Layout::detect(400, 300).unwrap(), Layout::HorizontalCross);
+        assert!(Layout::detect(123, 77).unwrap_err().to_string().contains("123 × 77"));
+    }
+}

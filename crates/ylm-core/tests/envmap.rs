@@ -1,0 +1,128 @@
+//! Environment-map projection against closed forms and across layouts.
+//!
+//! Oracles: a constant map projects to c₀₀ = √(4π)·value (the weights' total, exact for
+//! lat-long and cube texels); a single bright texel gives y_lm(d)·Ω; a map synthesised
+//! from known coefficients by `ShEval` at every texel centre projects back with an error
+//! that only comes from pixelisation and shrinks with resolution (second order in the
+//! texel size for the midpoint rule); the same analytic environment drawn in each layout
+//! gives the same coefficients.
+
+use ylm_core::envmap::{project, texels, Layout, NanPolicy};
+use ylm_core::{ShEval, Threads};
+
+const T: Threads = Threads::Count(2);
+
+fn coeffs(l_max: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed;
+    (0..(l_max + 1) * (l_max + 1))
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+/// Draw Σ c y at every texel centre of a layout (one channel).
+fn draw(layout: Layout, w: usize, h: usize, c: &[f64], l_max: usize) -> Vec<f32> {
+    let (dirs, _) = texels(layout, w, h).unwrap();
+    let n = c.len();
+    let e = ShEval::<f64>::new(l_max, true, false).unwrap();
+    let mut y = vec![0.0; dirs.len() / 3 * n];
+    e.eval_xyz_into(&dirs, &mut y, None, T).unwrap();
+    y.chunks_exact(n).map(|r| r.iter().zip(c).map(|(a, b)| a * b).sum::<f64>() as f32).collect()
+}
+
+fn max_abs(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+const LAYOUTS: [(Layout, usize, usize); 4] = [
+    (Layout::LatLong, 128, 64),
+    (Layout::Angular, 96, 96),
+    (Layout::VerticalCross, 96, 128),
+    (Layout::HorizontalCross, 128, 96),
+];
+
+#[test]
+fn constant_map_projects_to_c00() {
+    // c₀₀ is exact (the solid angles total 4π); the others are the midpoint rule's O(h²)
+    // error of ∫ y_lm over each texel (pixel-exact integration is a later step) and shrink
+    // about 4× when the resolution doubles
+    for (layout, w, h) in LAYOUTS {
+        let rest = |s: usize| {
+            let px = vec![2.5f32; w * h * 3 * s * s];
+            let c = project(&px, w * s, h * s, 3, layout, 4, true, NanPolicy::Error, T).unwrap();
+            let want = 2.5 * (4.0 * std::f64::consts::PI).sqrt();
+            let tol = if layout == Layout::Angular { 1e-6 } else { 1e-12 };
+            for ch in 0..3 {
+                assert!((c[ch] - want).abs() < tol, "{layout:?}: c00 = {} vs {want}", c[ch]);
+            }
+            c[3..].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+        };
+        let (r1, r2) = (rest(1), rest(2));
+        assert!(r1 < 1e-2 && r2 < r1 / 3.0, "{layout:?}: other coefficients {r1:e} → {r2:e}");
+    }
+}
+
+#[test]
+fn a_single_bright_texel_gives_y_times_solid_angle() {
+    for (layout, w, h) in LAYOUTS {
+        let (dirs, wt) = texels(layout, w, h).unwrap();
+        let i = (0..w * h).filter(|&i| wt[i] > 0.0).nth(w * h / 3).unwrap();
+        let mut px = vec![0.0f32; w * h];
+        px[i] = 1000.0;
+        let c = project(&px, w, h, 1, layout, 3, true, NanPolicy::Error, T).unwrap();
+        let e = ShEval::<f64>::new(3, true, false).unwrap();
+        let mut y = vec![0.0; 16];
+        e.eval_xyz_into(&dirs[3 * i..3 * i + 3], &mut y, None, T).unwrap();
+        let want: Vec<f64> = y.iter().map(|v| v * 1000.0 * wt[i]).collect();
+        assert!(max_abs(&c, &want) < 1e-12 * 1000.0, "{layout:?}");
+    }
+}
+
+#[test]
+fn band_limited_maps_project_back_and_converge() {
+    let l_max = 6;
+    let c = coeffs(l_max, 3);
+    for (layout, w, h) in LAYOUTS {
+        let err = |scale: usize| {
+            let px = draw(layout, w * scale, h * scale, &c, l_max);
+            let got = project(&px, w * scale, h * scale, 1, layout, l_max, true, NanPolicy::Error, T).unwrap();
+            max_abs(&got, &c)
+        };
+        let (e1, e2) = (err(1), err(2));
+        assert!(e2 < 2e-3, "{layout:?}: error {e2:e} at double resolution");
+        // the f32 pixels floor the error near 1e-6; above that the midpoint rule is O(h²)
+        assert!(e2 < e1 / 3.0 || e2 < 5e-6, "{layout:?}: {e1:e} → {e2:e} does not converge");
+    }
+}
+
+#[test]
+fn every_layout_agrees_on_an_analytic_environment() {
+    // a smooth sky: a broad lobe towards (0.3, 0.5, 0.8) plus a constant
+    let sky = |d: &[f64]| -> f32 { (1.0 + 3.0 * (2.0 * (0.3 * d[0] + 0.5 * d[1] + 0.81 * d[2]) - 2.0).exp()) as f32 };
+    let mut results = Vec::new();
+    for (layout, w, h) in LAYOUTS {
+        let (w, h) = (2 * w, 2 * h);
+        let (dirs, _) = texels(layout, w, h).unwrap();
+        let px: Vec<f32> = dirs.chunks_exact(3).map(sky).collect();
+        results.push((layout, project(&px, w, h, 1, layout, 4, true, NanPolicy::Error, T).unwrap()));
+    }
+    for (layout, c) in &results[1..] {
+        let d = max_abs(c, &results[0].1);
+        assert!(d < 2e-3, "{layout:?} vs lat-long: {d:e}");
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    let e = project(&[0.0; 10], 4, 2, 1, Layout::LatLong, 2, true, NanPolicy::Error, T).unwrap_err().to_string();
+    assert!(e.contains("8 values"), "{e}");
+    let mut px = vec![1.0f32; 8];
+    px[5] = f32::NAN;
+    let e = project(&px, 4, 2, 1, Layout::LatLong, 2, true, NanPolicy::Error, T).unwrap_err().to_string();
+    assert!(e.contains("row 5"), "{e}");
+    assert!(project(&px, 4, 2, 1, Layout::LatLong, 2, true, NanPolicy::Zero, T).is_ok());
+    let e = project(&[0.0; 12], 4, 3, 1, Layout::Angular, 2, true, NanPolicy::Error, T).unwrap_err().to_string();
+    assert!(e.contains("square"), "{e}");
+}
