@@ -18,14 +18,16 @@
 //!   along −z_n (forward), the rim is +z_n. Solid angle element
 //!   $d\omega = \pi\,\frac{\sin\pi r}{r}\,du\,dv$, integrated over each texel by an 8 × 8
 //!   Gauss–Legendre rule on the part inside the disc (texels outside weigh 0).
-//! - **Cube map**, six square faces in OpenGL order +x, −x, +y, −y, +z, −z (native frame),
-//!   face coordinates $(s, t) \in [-1, 1]^2$ with the OpenGL table (s right, t down on the
-//!   face image). Texel solid angle in closed form from the corner function
+//! - **Cube crosses**, drawn as seen from inside (HDRShop, Debevec's `*_cross.hdr`), in the
+//!   angular map's native frame: the centre cell looks forward along −z_n with +x_n right
+//!   and +y_n up; top +y, bottom −y, left −x, right +x; the back face (+z_n) is the fourth
+//!   cell of the vertical cross (3 × 4, stored upside down) or the fourth of the middle row
+//!   of the horizontal cross (4 × 3). Face coordinates $(s, t) \in [-1, 1]^2$, s right, t
+//!   down. Texel solid angle in closed form from the corner function
 //!   $F(s, t) = \operatorname{atan2}(st, \sqrt{s^2+t^2+1})$:
 //!   $\Omega = F(s_1, t_1) - F(s_0, t_1) - F(s_1, t_0) + F(s_0, t_0)$.
-//!   Crosses: vertical cross (3 × 4 faces: +y on top, then −x, +z, +x, then −y, then −z
-//!   stored upside down, as Debevec's `*_cross.hdr`) and horizontal cross (4 × 3:
-//!   +y, then −x +z +x −z, then −y).
+//!   ([`Face`] keeps the OpenGL table of six-face cube maps, whose faces are mirrored
+//!   relative to the inside view.)
 //!
 //! Every layout's weights total 4π to rounding (tested).
 
@@ -147,30 +149,27 @@ pub fn cube_texel_solid_angle(s0: f64, s1: f64, t0: f64, t1: f64) -> f64 {
     f(s1, t1) - f(s0, t1) - f(s1, t0) + f(s0, t0)
 }
 
-/// Which face a cross cell (column, row in units of faces) holds, and whether it is stored
-/// rotated by 180° (the −z face of a vertical cross).
-fn cross_cell(layout: Layout, cx: usize, cy: usize) -> Option<(Face, bool)> {
-    match layout {
-        Layout::VerticalCross => match (cx, cy) {
-            (1, 0) => Some((Face::PosY, false)),
-            (0, 1) => Some((Face::NegX, false)),
-            (1, 1) => Some((Face::PosZ, false)),
-            (2, 1) => Some((Face::PosX, false)),
-            (1, 2) => Some((Face::NegY, false)),
-            (1, 3) => Some((Face::NegZ, true)),
-            _ => None,
-        },
-        Layout::HorizontalCross => match (cx, cy) {
-            (1, 0) => Some((Face::PosY, false)),
-            (0, 1) => Some((Face::NegX, false)),
-            (1, 1) => Some((Face::PosZ, false)),
-            (2, 1) => Some((Face::PosX, false)),
-            (3, 1) => Some((Face::NegZ, false)),
-            (1, 2) => Some((Face::NegY, false)),
-            _ => None,
-        },
-        _ => None,
-    }
+/// Native (y-up) direction of face coordinates (s, t) ∈ [−1, 1]² (s right, t down) in cell
+/// (column, row) of a cross, as HDRShop and Debevec's `*_cross.hdr` draw them: seen from
+/// inside, the centre cell looks forward along −z with +x to the right and +y up (the same
+/// frame as the angular map), so neighbouring cells meet edge to edge.
+fn cross_direction(layout: Layout, cx: usize, cy: usize, s: f64, t: f64) -> Option<[f64; 3]> {
+    let back_row = if layout == Layout::VerticalCross { (1, 3) } else { (3, 1) };
+    Some(match (cx, cy) {
+        (1, 1) => [s, -t, -1.0], // front, −z
+        (0, 1) => [-1.0, -t, -s], // left, −x
+        (2, 1) => [1.0, -t, s],  // right, +x
+        (1, 0) => [s, 1.0, -t],  // top, +y
+        (1, 2) => [s, -1.0, t],  // bottom, −y
+        c if c == back_row => {
+            if layout == Layout::VerticalCross {
+                [s, t, 1.0] // back, +z, stored upside down below the bottom face
+            } else {
+                [-s, -t, 1.0] // back, +z, right of the +x face
+            }
+        }
+        _ => return None,
+    })
 }
 
 /// Direction (ylm frame, unit) and exact solid angle of every texel, row-major from the
@@ -248,18 +247,13 @@ pub fn texels(layout: Layout, width: usize, height: usize) -> Result<(Vec<f64>, 
             for row in 0..height {
                 for col in 0..width {
                     let i = row * width + col;
-                    let Some((f, flipped)) = cross_cell(layout, col / face, row / face) else {
+                    let (x, y) = (col % face, row % face);
+                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
+                    let Some(d) = cross_direction(layout, col / face, row / face, s0 + 0.5 * h, t0 + 0.5 * h) else {
                         dirs[3 * i + 2] = 1.0;
                         continue;
                     };
-                    let (mut x, mut y) = (col % face, row % face);
-                    if flipped {
-                        x = face - 1 - x;
-                        y = face - 1 - y;
-                    }
-                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
-                    let d = unit(f.direction(s0 + 0.5 * h, t0 + 0.5 * h));
-                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(d));
+                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(unit(d)));
                     w[i] = cube_texel_solid_angle(s0, s0 + h, t0, t0 + h);
                 }
             }
@@ -403,6 +397,29 @@ mod tests {
         // the top edge of +z meets the bottom edge of +y
         for s in [-0.5, 0.3] {
             assert_eq!(Face::PosZ.direction(s, -1.0), Face::PosY.direction(s, 1.0));
+        }
+    }
+
+    #[test]
+    fn cross_cells_meet_edge_to_edge() {
+        for layout in [Layout::VerticalCross, Layout::HorizontalCross] {
+            let d = |cx, cy, s, t| cross_direction(layout, cx, cy, s, t).unwrap();
+            let back = if layout == Layout::VerticalCross { (1, 3) } else { (3, 1) };
+            for a in [-0.6, 0.0, 0.9] {
+                assert_eq!(d(1, 1, 1.0, a), d(2, 1, -1.0, a)); // front | right
+                assert_eq!(d(0, 1, 1.0, a), d(1, 1, -1.0, a)); // left | front
+                assert_eq!(d(1, 0, a, 1.0), d(1, 1, a, -1.0)); // top over front
+                assert_eq!(d(1, 1, a, 1.0), d(1, 2, a, -1.0)); // front over bottom
+                if layout == Layout::VerticalCross {
+                    assert_eq!(d(1, 2, a, 1.0), d(back.0, back.1, a, -1.0)); // bottom over back
+                    assert_eq!(d(back.0, back.1, a, 1.0), d(1, 0, a, -1.0)); // back wraps to top
+                } else {
+                    assert_eq!(d(2, 1, 1.0, a), d(back.0, back.1, -1.0, a)); // right | back
+                    assert_eq!(d(back.0, back.1, 1.0, a), d(0, 1, -1.0, a)); // back wraps to left
+                }
+            }
+            // the front centre looks along −z_n, as the angular map's centre
+            assert_eq!(d(1, 1, 0.0, 0.0), [0.0, 0.0, -1.0]);
         }
     }
 
