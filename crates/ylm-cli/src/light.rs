@@ -12,7 +12,22 @@ use std::path::Path;
 use ylm_core::convolution::ZonalKernel;
 use ylm_core::envmap::{self, Layout, NanPolicy};
 use ylm_core::rotation::Rotation;
+use ylm_core::window::{self, Window};
 use ylm_core::Threads;
+
+/// Parse `--window`: none | hanning | lanczos | gaussian:SIGMA | sloan:LAMBDA | auto.
+fn parse_window(s: &str) -> Result<Option<Window>, String> {
+    let num = |v: &str| v.parse::<f64>().map_err(|_| format!("--window {s}: expected a number after ':'"));
+    Ok(Some(match s.split_once(':') {
+        None if s == "auto" => return Ok(None),
+        None if s == "none" => Window::None,
+        None if s == "hanning" => Window::Hanning,
+        None if s == "lanczos" => Window::Lanczos,
+        Some(("gaussian", v)) => Window::Gaussian(num(v)?),
+        Some(("sloan", v)) => Window::Sloan(num(v)?),
+        _ => return Err(format!("--window: expected none, hanning, lanczos, gaussian:SIGMA, sloan:LAMBDA or auto, got {s:?}")),
+    }))
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum LayoutArg {
@@ -39,6 +54,7 @@ pub enum NanArg {
 
 pub struct Options {
     pub l_max: usize,
+    pub window: String,
     pub layout: LayoutArg,
     pub up: UpArg,
     pub irradiance: bool,
@@ -88,6 +104,19 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
         }
         e => e.to_string(),
     })?;
+    // window: auto = the smallest Sloan λ that keeps the irradiance ≥ 0 (windows and the
+    // clamped cosine are both per-degree factors, so they commute)
+    let l = opts.l_max;
+    let (win, win_note) = match parse_window(&opts.window)? {
+        Some(w) => (w, String::new()),
+        None => {
+            let mut e = coeffs.clone();
+            ZonalKernel::clamped_cosine(l).apply(&mut e, l, c).map_err(|e| e.to_string())?;
+            let lambda = window::deringing_lambda(&e, l, c, cs).map_err(|e| e.to_string())?;
+            (Window::Sloan(lambda), " (auto: smallest λ with irradiance >= 0)".to_string())
+        }
+    };
+    win.apply(&mut coeffs, l, c).map_err(|e| e.to_string())?;
     let mut quantity = "radiance";
     if opts.irradiance {
         ZonalKernel::clamped_cosine(opts.l_max).apply(&mut coeffs, opts.l_max, c).map_err(|e| e.to_string())?;
@@ -115,7 +144,7 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
     conv.insert("handedness".into(), json!("right"));
     conv.insert("quantity".into(), json!(quantity));
     conv.insert("units".into(), json!(if quantity == "radiance" { "the input's pixel units" } else { "the input's pixel units × sr" }));
-    conv.insert("window".into(), json!("none"));
+    conv.insert("window".into(), json!(format!("{}{win_note}", win.describe())));
     conv.insert("layout".into(), json!(layout.name()));
     let mut extra = Map::new();
     extra.insert("source".into(), Value::from(input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()));

@@ -86,6 +86,10 @@ enum Command {
         /// Convolve with the clamped cosine: irradiance instead of radiance.
         #[arg(long)]
         irradiance: bool,
+        /// Window against ringing: none, hanning, lanczos, gaussian:SIGMA, sloan:LAMBDA, or
+        /// auto (the smallest Sloan λ that keeps the irradiance >= 0 everywhere).
+        #[arg(long, default_value = "none")]
+        window: String,
         /// Non-finite pixels: error (default) or treat as zero.
         #[arg(long, value_enum, default_value_t = light::NanArg::Error)]
         nan: light::NanArg,
@@ -137,9 +141,9 @@ fn main() -> ExitCode {
             })
         }
         Command::Approx { basis, n, function, domain, m, output } => approx::run(basis, n, &function, &domain, m, &output),
-        Command::Light { input, l_max, layout, up, irradiance, nan, clamp_negative, no_cs_phase, output } => light::run(
+        Command::Light { input, l_max, layout, up, irradiance, window, nan, clamp_negative, no_cs_phase, output } => light::run(
             &input,
-            &light::Options { l_max, layout, up, irradiance, nan, clamp_negative, no_cs_phase },
+            &light::Options { l_max, window, layout, up, irradiance, nan, clamp_negative, no_cs_phase },
             &output,
         ),
         Command::Rotate { input, euler, quaternion, matrix, radians, output } => rotate::run(

@@ -288,3 +288,28 @@ fn light_rejects_bad_files_without_writing() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("30 × 7"), "{err}");
 }
+
+/// `--window auto` on a map with a sun: the unwindowed l = 6 irradiance rings below zero
+/// opposite the sun, the auto window (Sloan λ) removes it and is recorded.
+#[test]
+fn light_auto_window_removes_negative_irradiance() {
+    let env = tmp("sun.hdr");
+    write_hdr(&env, 64, 32, |x, y| if y == 3 && (x == 10 || x == 11) { [20000.0; 3] } else { [0.2; 3] });
+    let out = tmp("sun-out");
+    let o = ylm().arg("light").arg(&env).args(["--l-max", "6", "--irradiance", "--window", "auto", "-o"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("coefficients.json")).unwrap()).unwrap();
+    let w = v["conventions"]["window"].as_str().unwrap();
+    assert!(w.starts_with("sloan(lambda=") && w.contains("auto") && !w.starts_with("sloan(lambda=0)"), "{w}");
+    let c: Vec<f64> = (0..49).map(|i| v["coefficients"][i][0].as_f64().unwrap()).collect();
+    // independent check of positivity: evaluate Σ c y on a Fibonacci set with ylm-core
+    let n = 20000;
+    let dirs = ylm_core::grid::fibonacci(n);
+    let y = ylm_core::eval_xyz(&dirs, 6, true, ylm_core::Threads::All).unwrap();
+    let min = y.chunks_exact(49).map(|r| r.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>()).fold(f64::INFINITY, f64::min);
+    // the window is judged on a grid (spacing π/(8L+8)); between its points a sampled-≥0
+    // polynomial can dip by a small fraction of its mean
+    assert!(min > -1e-3 * c[0] / (4.0 * std::f64::consts::PI).sqrt(), "windowed irradiance minimum {min} (mean {})", c[0] / (4.0 * std::f64::consts::PI).sqrt());
+    let bad = ylm().arg("light").arg(&env).args(["--window", "blackman", "-o"]).arg(tmp("x")).output().unwrap();
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--window"));
+}

@@ -29,6 +29,7 @@ pub mod rotation;
 pub mod sh;
 pub mod sht;
 pub mod spectrum;
+pub mod window;
 
 pub use error::{CoreError, Result};
 pub use index::{count, index, lm};
