@@ -26,6 +26,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 
 import ylm
+from bench_sht import real_to_complex as real_to_ducc  # ylm real → ducc0 / healpy a_lm
 
 try:
     import ducc0
@@ -59,18 +60,6 @@ def median_us(f, repeats, inner=1):
 
 def inner_for(l_max):
     return max(1, int(2000 // (l_max + 1) ** 2))
-
-
-def real_to_ducc(c, l_max):
-    ls, ms = [], []
-    for m in range(l_max + 1):
-        for l in range(m, l_max + 1):
-            ls.append(l)
-            ms.append(m)
-    ls, ms = np.array(ls), np.array(ms)
-    re = c[ls * (ls + 1) + ms]
-    im = np.where(ms > 0, c[ls * (ls + 1) - ms], 0.0)
-    return np.where(ms == 0, re, (re - 1j * im) / np.sqrt(2)).astype(np.complex128)
 
 
 def rotations(l_maxes, repeats):
