@@ -122,13 +122,11 @@ class TestDefinition:
         c = rand_coeffs(l_max, seed=3)
         R = SciRot.from_euler("ZYZ", [0.4, 1.2, -2.0]).as_matrix()
         rot = ylm.Rotation.from_matrix(R, l_max, cs_phase=cs_phase)
-        f = lambda d: ylm.sh.eval(d @ R, l_max, cs_phase=cs_phase) @ c  # f(R⁻¹x) with rows x: x·R = Rᵀx
-        want = ylm.project(f, l_max, cs_phase=cs_phase) if "cs_phase" in ylm.project.__code__.co_varnames else None
-        if want is None:
-            grid = ylm.grid.gauss_legendre(l_max)
-            dirs = grid.directions().reshape(-1, 3)
-            vals = f(dirs).reshape(grid.shape)
-            want = ylm.analysis(vals, grid, l_max, cs_phase=cs_phase)
+        # f'(x) = f(R⁻¹x): rows x of `dirs` pulled back as x·R = Rᵀx, on an exact GL grid
+        grid = ylm.grid.gauss_legendre(l_max)
+        dirs = grid.directions().reshape(-1, 3)
+        vals = (ylm.sh.eval(dirs @ R, l_max, cs_phase=cs_phase) @ c).reshape(grid.shape)
+        want = ylm.analysis(vals, grid, l_max, cs_phase=cs_phase)
         np.testing.assert_allclose(rot.apply(c), want, atol=1e-13, rtol=0)
 
     def test_docstring_example(self):
