@@ -73,6 +73,11 @@ def product(f: Any, g: Any, *, l_max: Optional[int] = None, method: str = "auto"
     -------
     ndarray, ((l_max+1)²,) or ((l_max+1)², C)
     """
+    if (method == "auto" and threads is None and type(f) is np.ndarray and type(g) is np.ndarray
+            and f.ndim == 1 and g.ndim == 1 and f.dtype == np.float64 and g.dtype == np.float64
+            and f.flags.c_contiguous and g.flags.c_contiguous):
+        # the common case, straight to the native call (no reshaping)
+        return _native.product_flat(f, g, None if l_max is None else int(l_max), cs_phase)
     fa, f_flat, dt = _coeffs(f, "f")
     ga, g_flat, _ = _coeffs(g, "g")
     if f_flat != g_flat:

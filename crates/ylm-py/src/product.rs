@@ -15,6 +15,7 @@ use ylm_core::Threads;
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Gaunt>()?;
     m.add_function(wrap_pyfunction!(product, m)?)?;
+    m.add_function(wrap_pyfunction!(product_flat, m)?)?;
     m.add_function(wrap_pyfunction!(dot, m)?)?;
     m.add_function(wrap_pyfunction!(kernel_clamped_cosine, m)?)?;
     m.add_function(wrap_pyfunction!(kernel_phong, m)?)?;
@@ -181,6 +182,30 @@ fn product<'py>(
         compute(py, move || cp::product_grid(fs, l_a, gs, l_b, l_out, c, cs_phase, t))?
     };
     arr2(py, out, c)
+}
+
+/// The common case without the Python wrapper's reshaping: f (n_a,), g (n_b,) float64
+/// → (n_out,), `l_out` defaulting to the larger input degree, "auto" method.
+#[pyfunction]
+#[pyo3(signature = (f, g, l_out=None, cs_phase=true))]
+fn product_flat<'py>(
+    py: Python<'py>,
+    f: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    l_out: Option<usize>,
+    cs_phase: bool,
+) -> PyResult<Arr1<'py>> {
+    let l_a = l_max_of(py, "f", f.len())?;
+    let l_b = l_max_of(py, "g", g.len())?;
+    let l_out = l_out.unwrap_or(l_a.max(l_b));
+    let (fs, gs) = (f.as_slice()?, g.as_slice()?);
+    let out = if l_a.max(l_b).max(l_out) <= cp::PRODUCT_GAUNT_MAX_L {
+        let t = cached_gaunt(l_a, l_b, l_out, cs_phase).map_err(|e| to_py(py, e))?;
+        t.product(fs, gs, 1).map_err(|e| to_py(py, e))?
+    } else {
+        compute(py, move || cp::product_grid(fs, l_a, gs, l_b, l_out, 1, cs_phase, Threads::All))?
+    };
+    Ok(PyArray1::from_vec(py, out))
 }
 
 /// ∫ F G dω per channel: f, g (n, C) → (C,).
