@@ -471,11 +471,33 @@ pub fn product_grid(
     Ok(h)
 }
 
-/// The projected product $h = \mathrm{proj}_{l_{out}}(F G)$ by the faster route: a Gaunt
-/// tensor built for this call when every degree is at most [`PRODUCT_GAUNT_MAX_L`] (the
-/// tensor is small there and its sparse product beats two transforms; for repeated
-/// products build a [`Gaunt`] once and reuse it), else [`product_grid`]. Both are exact to
-/// rounding.
+/// The Gaunt tensor of degrees ≤ [`PRODUCT_GAUNT_MAX_L`], built on first use and kept for
+/// the life of the process (all such tensors together are under a few MB).
+pub fn cached_gaunt(l_a: usize, l_b: usize, l_out: usize, cs_phase: bool) -> Result<std::sync::Arc<Gaunt>> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Key = (usize, usize, usize, bool);
+    static CACHE: OnceLock<Mutex<HashMap<Key, Arc<Gaunt>>>> = OnceLock::new();
+    if l_a.max(l_b).max(l_out) > PRODUCT_GAUNT_MAX_L {
+        return Err(CoreError::InvalidArgument {
+            name: "l_max",
+            message: format!("only tensors with every degree <= {PRODUCT_GAUNT_MAX_L} are cached; build a Gaunt for ({l_a}, {l_b}, {l_out})"),
+        });
+    }
+    let key = (l_a, l_b, l_out, cs_phase);
+    let map = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(g) = map.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+        return Ok(g.clone());
+    }
+    let g = Arc::new(Gaunt::with_threads(l_a, l_b, l_out, cs_phase, Threads::Count(1))?);
+    map.lock().unwrap_or_else(|e| e.into_inner()).insert(key, g.clone());
+    Ok(g)
+}
+
+/// The projected product $h = \mathrm{proj}_{l_{out}}(F G)$ by the faster route: the cached
+/// Gaunt tensor ([`cached_gaunt`]) when every degree is at most [`PRODUCT_GAUNT_MAX_L`] (the
+/// tensor is small there and its sparse product beats two transforms), else
+/// [`product_grid`]. Both are exact to rounding.
 ///
 /// # Shapes
 /// `f`: $((l_a+1)^2, C)$, `g`: $((l_b+1)^2, C)$; returns $((l_{out}+1)^2, C)$, row-major.
@@ -497,7 +519,7 @@ pub fn product(
         check_channels(channels)?;
         check_coeffs("f", f, l_a, channels)?;
         check_coeffs("g", g, l_b, channels)?;
-        Gaunt::with_threads(l_a, l_b, l_out, cs_phase, threads)?.product(f, g, channels)
+        cached_gaunt(l_a, l_b, l_out, cs_phase)?.product(f, g, channels)
     } else {
         product_grid(f, l_a, g, l_b, l_out, channels, cs_phase, threads)
     }

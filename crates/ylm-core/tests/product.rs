@@ -213,3 +213,14 @@ fn gaunt_builds_at_l32() {
     assert!(rel(&p, &q) < EXACT, "{:e}", rel(&p, &q));
     eprintln!("Gaunt(32, 32, 32): {} non-zeros", g.nnz());
 }
+
+#[test]
+fn cached_tensor_is_shared_and_limited() {
+    use ylm_core::product::cached_gaunt;
+    let a = cached_gaunt(3, 2, 4, true).unwrap();
+    let b = cached_gaunt(3, 2, 4, true).unwrap();
+    assert!(std::sync::Arc::ptr_eq(&a, &b));
+    let fresh = ylm_core::product::Gaunt::new(3, 2, 4, true).unwrap();
+    assert_eq!(a.nnz(), fresh.nnz());
+    assert!(cached_gaunt(9, 2, 4, true).is_err());
+}

@@ -68,21 +68,6 @@ pub struct Gaunt {
     inner: Arc<cp::Gaunt>,
 }
 
-/// Small tensors used by `product` are kept for the life of the process (l ≤ 8: < 1 MB).
-fn cached_gaunt(l_a: usize, l_b: usize, l_out: usize, cs: bool) -> ylm_core::Result<Arc<cp::Gaunt>> {
-    use std::sync::{Mutex, OnceLock};
-    type Key = (usize, usize, usize, bool);
-    static CACHE: OnceLock<Mutex<HashMap<Key, Arc<cp::Gaunt>>>> = OnceLock::new();
-    let key = (l_a, l_b, l_out, cs);
-    let map = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if let Some(g) = map.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
-        return Ok(g.clone());
-    }
-    let g = Arc::new(cp::Gaunt::new(l_a, l_b, l_out, cs)?);
-    map.lock().unwrap_or_else(|e| e.into_inner()).insert(key, g.clone());
-    Ok(g)
-}
-
 #[pymethods]
 impl Gaunt {
     #[new]
@@ -173,9 +158,8 @@ fn product<'py>(
         _ => return Err(crate::errors::raise(py, "ArgumentError", format!("method: expected 'auto', 'gaunt' or 'grid', got {method:?}"))),
     };
     let out = if gaunt && top <= cp::PRODUCT_GAUNT_MAX_L {
-        // cached small tensor; no GIL release for microsecond work
-        let g = cached_gaunt(l_a, l_b, l_out, cs_phase).map_err(|e| to_py(py, e))?;
-        g.product(fs, gs, c).map_err(|e| to_py(py, e))?
+        // the core's cached small tensor; no GIL release for microsecond work
+        cp::product(fs, l_a, gs, l_b, l_out, c, cs_phase, t).map_err(|e| to_py(py, e))?
     } else if gaunt {
         compute(py, move || cp::Gaunt::new(l_a, l_b, l_out, cs_phase)?.product(fs, gs, c))?
     } else {
@@ -199,11 +183,11 @@ fn product_flat<'py>(
     let l_b = l_max_of(py, "g", g.len())?;
     let l_out = l_out.unwrap_or(l_a.max(l_b));
     let (fs, gs) = (f.as_slice()?, g.as_slice()?);
+    let t = Threads::All;
     let out = if l_a.max(l_b).max(l_out) <= cp::PRODUCT_GAUNT_MAX_L {
-        let t = cached_gaunt(l_a, l_b, l_out, cs_phase).map_err(|e| to_py(py, e))?;
-        t.product(fs, gs, 1).map_err(|e| to_py(py, e))?
+        cp::product(fs, l_a, gs, l_b, l_out, 1, cs_phase, t).map_err(|e| to_py(py, e))?
     } else {
-        compute(py, move || cp::product_grid(fs, l_a, gs, l_b, l_out, 1, cs_phase, Threads::All))?
+        compute(py, move || cp::product(fs, l_a, gs, l_b, l_out, 1, cs_phase, t))?
     };
     Ok(PyArray1::from_vec(py, out))
 }
