@@ -11,6 +11,8 @@ mod figures;
 mod light;
 mod output;
 mod preview;
+mod prt;
+mod render;
 mod rotate;
 
 use clap::{Parser, Subcommand};
@@ -132,12 +134,121 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Bake per-vertex radiance transfer (precomputed radiance transfer, Sloan et al. 2002)
+    /// of a mesh (.obj, .ply, .ply.gz, .stl, .gltf, .glb) into transfer.npz. Ctrl-C saves a
+    /// checkpoint; the same command then resumes.
+    Prt {
+        /// Input mesh.
+        mesh: PathBuf,
+        /// Largest degree.
+        #[arg(long, default_value_t = 4)]
+        l_max: usize,
+        /// Transfer: unshadowed (closed form), shadowed (visibility) or interreflected.
+        #[arg(long, value_enum, default_value_t = prt::Mode::Shadowed)]
+        mode: prt::Mode,
+        /// Interreflection bounces (interreflected mode).
+        #[arg(long, default_value_t = 1)]
+        bounces: usize,
+        /// Rays (Fibonacci sphere directions) per vertex; about half face the surface.
+        #[arg(long, default_value_t = 1024)]
+        rays: usize,
+        /// Diffuse albedo of every vertex.
+        #[arg(long, default_value_t = 1.0)]
+        albedo: f64,
+        /// Ray origin offset along the normal, relative to the bounding-box diagonal.
+        #[arg(long, default_value_t = 1e-4)]
+        offset: f64,
+        /// The mesh's up axis, recorded in the conventions (no axes are converted).
+        #[arg(long, value_enum, default_value_t = prt::UpArg::Y)]
+        up: prt::UpArg,
+        /// Coefficients without the Condon–Shortley phase.
+        #[arg(long)]
+        no_cs_phase: bool,
+        /// Worker threads (0: all cores); the result does not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Discard a checkpoint left by an interrupted bake instead of resuming.
+        #[arg(long)]
+        restart: bool,
+        /// Seconds between checkpoints (negative: only on Ctrl-C).
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+        checkpoint_every: f64,
+        /// No progress bar.
+        #[arg(long)]
+        no_progress: bool,
+        /// Testing: act as if Ctrl-C arrived after this many vertex passes.
+        #[arg(long, hide = true)]
+        interrupt_after: Option<usize>,
+        /// Output transfer.npz.
+        #[arg(short, long, default_value = "transfer.npz")]
+        output: PathBuf,
+    },
+    /// Render a mesh with baked transfer under a light (an environment map or a
+    /// coefficients.json): per pixel, radiance = transfer · light. The light is rotated, the
+    /// transfer never.
+    Render {
+        /// Input mesh (the one transfer.npz was baked from).
+        mesh: PathBuf,
+        /// transfer.npz from `ylm prt`.
+        #[arg(long)]
+        transfer: PathBuf,
+        /// Light: an environment map (.hdr, .pfm, .png; +z up, projected here) or a
+        /// coefficients.json (radiance; converted to the mesh's frame and phase).
+        #[arg(long)]
+        light: PathBuf,
+        /// Light rotations about the mesh's up axis, degrees, comma-separated: one image each.
+        #[arg(long, allow_hyphen_values = true)]
+        rotate: Option<String>,
+        /// Camera turntable: this many views evenly around the up axis.
+        #[arg(long, default_value_t = 1)]
+        turntable: usize,
+        /// Camera azimuth about the up axis, degrees (from +x).
+        #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
+        azimuth: f64,
+        /// Camera elevation above the horizon, degrees.
+        #[arg(long, default_value_t = 20.0, allow_hyphen_values = true)]
+        elevation: f64,
+        /// Vertical field of view, degrees.
+        #[arg(long, default_value_t = 40.0)]
+        fov: f64,
+        /// Image size WIDTHxHEIGHT.
+        #[arg(long, default_value = "960x540")]
+        size: String,
+        /// k: k×k samples per pixel.
+        #[arg(long, default_value_t = 2)]
+        supersample: usize,
+        /// PNG exposure (default: automatic from the first frame, then kept).
+        #[arg(long)]
+        exposure: Option<f64>,
+        /// What rays that miss the mesh show.
+        #[arg(long, value_enum, default_value_t = BackgroundArg::Light)]
+        background: BackgroundArg,
+        /// Output image: .png (tone-mapped), .pfm or .hdr (linear). Sequences get _000, _001, ...
+        #[arg(short, long, default_value = "render.png")]
+        output: PathBuf,
+    },
     /// Run the demo on embedded defaults (no download) and write an HTML report.
     Demo {
         /// Output directory.
         #[arg(short, long, default_value = "ylm-demo")]
         output: PathBuf,
     },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BackgroundArg {
+    /// The light's SH reconstruction.
+    Light,
+    /// Black.
+    Black,
+}
+
+fn threads(n: usize) -> ylm_core::Threads {
+    if n == 0 {
+        ylm_core::Threads::All
+    } else {
+        ylm_core::Threads::Count(n)
+    }
 }
 
 fn main() -> ExitCode {
@@ -163,6 +274,46 @@ fn main() -> ExitCode {
             rotate::Spec { euler: euler.as_deref(), quaternion: quaternion.as_deref(), matrix: matrix.as_deref(), radians },
             &output,
         ),
+        Command::Prt { mesh, l_max, mode, bounces, rays, albedo, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
+            &mesh,
+            &prt::Options {
+                l_max,
+                mode,
+                bounces,
+                rays,
+                albedo,
+                offset,
+                cs_phase: !no_cs_phase,
+                up,
+                threads: threads(th),
+                progress: !no_progress,
+                restart,
+                checkpoint_every,
+                interrupt_after,
+            },
+            &output,
+        ),
+        Command::Render { mesh, transfer, light, rotate, turntable, azimuth, elevation, fov, size, supersample, exposure, background, output } => {
+            (|| {
+                let opts = render::Options {
+                    transfer,
+                    light,
+                    rotate: rotate.as_deref().map(render::parse_angles).transpose()?.unwrap_or_default(),
+                    turntable,
+                    azimuth,
+                    elevation,
+                    fov,
+                    size: render::parse_size(&size)?,
+                    supersample,
+                    exposure,
+                    background: match background {
+                        BackgroundArg::Light => ylm_render::shading::Background::Light,
+                        BackgroundArg::Black => ylm_render::shading::Background::Black,
+                    },
+                };
+                render::run(&mesh, &opts, &output)
+            })()
+        }
         Command::Demo { output } => figures::demo(&output),
     };
     match result {

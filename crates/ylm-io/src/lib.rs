@@ -7,8 +7,10 @@
 //! |--------|--------|------|-------|----------|
 //! | [`hdr`] | Radiance RGBE (`.hdr`, `.pic`) | flat, old RLE, new RLE; all 8 orientations | new RLE (flat outside widths 8..=32767) | 3 (write: 1 or 3) |
 //! | [`pfm`] | Portable Float Map | `PF`, `Pf`, both byte orders | either byte order | 1 or 3 |
+//! | [`exr`] | OpenEXR | scanline, tiled, multi-part; half/float/uint; every compression of OpenEXR 3.3 incl. PIZ, B44, DWAA/DWAB | `f32`, ZIP (or any of those) | 3 or 4 |
 //! | [`png_io`] | PNG, 1–16 bit | all colour types, sRGB → linear | — | 3 or 4 |
-//! | [`npy`] | NumPy `.npy` | `<f4`, `<f8`, C order | `<f4`, `<f8`, C order | — |
+//! | [`npy`] | NumPy `.npy` | `<f4`, `<f8`, `<i8`, `<U{k}`, C order | the same | — |
+//! | [`npz`] | NumPy `.npz` (ZIP of `.npy`) | stored or deflate members | stored | — |
 //!
 //! Triangle meshes (OBJ, PLY, STL, glTF 2.0) are read by [`mesh::read_mesh`] into a
 //! [`mesh::Mesh`]; see [`mesh`] for the formats, the vertex normals and the cleaning.
@@ -28,10 +30,12 @@
 
 mod error;
 pub mod export;
+pub mod exr;
 pub mod hdr;
 pub mod image;
 pub mod mesh;
 pub mod npy;
+pub mod npz;
 pub mod pfm;
 pub mod png_io;
 
@@ -72,12 +76,12 @@ pub fn read_image(path: impl AsRef<Path>) -> Result<Image, IoError> {
 /// | `#?` (`#?RADIANCE`, `#?RGBE`) | [`hdr::decode`] |
 /// | `PF` or `Pf` then whitespace | [`pfm::decode`] |
 /// | the PNG signature | [`png_io::decode`] with sRGB decoding (`linear = false`) |
-/// | `76 2f 31 01` (OpenEXR) | [`IoError::Unsupported`] |
+/// | `76 2f 31 01` (OpenEXR) | [`exr::decode`] |
 ///
 /// # Errors
 ///
-/// The chosen decoder's errors; [`IoError::Unsupported`] for OpenEXR;
-/// [`IoError::UnknownFormat`] naming the first bytes in hex for anything else.
+/// The chosen decoder's errors; [`IoError::UnknownFormat`] naming the first bytes in hex
+/// for anything else.
 pub fn decode_image(bytes: &[u8]) -> Result<Image, IoError> {
     let is_ws = |b: Option<&u8>| b.is_some_and(|b| b.is_ascii_whitespace());
     if bytes.starts_with(b"#?") {
@@ -88,12 +92,7 @@ pub fn decode_image(bytes: &[u8]) -> Result<Image, IoError> {
     } else if bytes.starts_with(&PNG_SIGNATURE) {
         png_io::decode(bytes, false)
     } else if bytes.starts_with(&EXR_MAGIC) {
-        Err(IoError::Unsupported {
-            format: "OpenEXR",
-            what: "OpenEXR (magic 76 2f 31 01) is recognised but EXR support is not built yet; \
-                   convert to Radiance .hdr or PFM"
-                .to_string(),
-        })
+        exr::decode(bytes)
     } else {
         Err(IoError::UnknownFormat {
             first_bytes: error::hex_prefix(bytes, 16),
@@ -188,13 +187,13 @@ mod tests {
     }
 
     #[test]
-    fn exr_is_recognised_but_unsupported() {
+    fn exr_magic_goes_to_the_exr_reader() {
+        let img = Image::from_data(1, 1, 3, vec![0.25, 0.5, 1.0]).unwrap();
+        let bytes = exr::encode(&img, exr::Compression::Zip).unwrap();
+        assert_eq!(decode_image(&bytes).unwrap(), img);
+        // Magic and version only: the EXR reader's own truncation error, not UnknownFormat.
         let e = decode_image(&[0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0]).unwrap_err();
-        assert!(matches!(e, IoError::Unsupported { .. }), "{e}");
-        assert!(
-            e.to_string().contains("EXR support is not built yet"),
-            "{e}"
-        );
+        assert!(matches!(e, IoError::Truncated { format: "OpenEXR", .. }), "{e}");
     }
 
     #[test]

@@ -38,9 +38,11 @@ mod sealed {
     pub trait Sealed {}
     impl Sealed for f32 {}
     impl Sealed for f64 {}
+    impl Sealed for i64 {}
 }
 
-/// An element type that `.npy` files here can hold: `f32` (`'<f4'`) or `f64` (`'<f8'`).
+/// An element type that `.npy` files here can hold: `f32` (`'<f4'`), `f64` (`'<f8'`) or
+/// `i64` (`'<i8'`, NumPy's default integer).
 pub trait Element: Copy + sealed::Sealed {
     /// The NumPy dtype descriptor, e.g. `"<f8"`.
     const DESCR: &'static str;
@@ -62,6 +64,34 @@ impl Element for f64 {
     }
 }
 
+impl Element for i64 {
+    const DESCR: &'static str = "<i8";
+    fn put_le(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+/// A 0-d NumPy string (`'<U{k}'`, UTF-32LE code points, k = the number of characters;
+/// `numpy.save(f, np.array("text"))` byte for byte). `np.load(f)[()]` gives back the `str`.
+///
+/// ```
+/// let bytes = ylm_io::npy::encode_str("{\"l_max\": 2}");
+/// let back = ylm_io::npy::decode(&bytes).unwrap();
+/// assert_eq!(back.data, ylm_io::npy::NpyData::Str(vec!["{\"l_max\": 2}".into()]));
+/// ```
+pub fn encode_str(text: &str) -> Vec<u8> {
+    let chars: Vec<char> = text.chars().collect();
+    // NumPy stores an empty string as '<U1' holding one NUL.
+    let width = chars.len().max(1);
+    let mut out = header_bytes(&format!("<U{width}"), &[], 4 * width);
+    for c in &chars {
+        out.extend_from_slice(&(*c as u32).to_le_bytes());
+    }
+    if chars.is_empty() {
+        out.extend_from_slice(&[0; 4]);
+    }
+    out
+}
 /// The values of an array read from a `.npy` file, by dtype.
 #[derive(Clone, Debug, PartialEq)]
 pub enum NpyData {
@@ -69,6 +99,10 @@ pub enum NpyData {
     F32(Vec<f32>),
     /// `'<f8'`.
     F64(Vec<f64>),
+    /// `'<i8'`.
+    I64(Vec<i64>),
+    /// `'<U{k}'`: fixed-width strings, trailing NULs removed.
+    Str(Vec<String>),
 }
 
 /// An array read from a `.npy` file.
@@ -118,17 +152,20 @@ pub fn encode<T: Element>(shape: &[usize], data: &[T]) -> Result<Vec<u8>, IoErro
             got: data.len(),
         });
     }
-    let mut header = format!(
-        "{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}",
-        T::DESCR,
-        py_tuple(shape)
-    );
+    let mut out = header_bytes(T::DESCR, shape, std::mem::size_of_val(data));
+    for &v in data {
+        v.put_le(&mut out);
+    }
+    Ok(out)
+}
+
+/// The `.npy` header (magic, version, length, dict, padding) for `descr` and `shape`, in a
+/// buffer with room for `data_bytes` more.
+fn header_bytes(descr: &str, shape: &[usize], data_bytes: usize) -> Vec<u8> {
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {}, }}", py_tuple(shape));
     if let Some(first) = shape.first() {
         let digits = first.to_string().len();
-        header.extend(std::iter::repeat_n(
-            ' ',
-            GROWTH_AXIS_MAX_DIGITS.saturating_sub(digits),
-        ));
+        header.extend(std::iter::repeat_n(' ', GROWTH_AXIS_MAX_DIGITS.saturating_sub(digits)));
     }
     let hlen = header.len() + 1; // + '\n'
     let mut version = 1u8;
@@ -139,7 +176,7 @@ pub fn encode<T: Element>(shape: &[usize], data: &[T]) -> Result<Vec<u8>, IoErro
         prefix = MAGIC.len() + 2 + 4;
         pad = ARRAY_ALIGN - (prefix + hlen) % ARRAY_ALIGN;
     }
-    let mut out = Vec::with_capacity(prefix + hlen + pad + std::mem::size_of_val(data));
+    let mut out = Vec::with_capacity(prefix + hlen + pad + data_bytes);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&[version, 0]);
     let total = hlen + pad;
@@ -151,10 +188,7 @@ pub fn encode<T: Element>(shape: &[usize], data: &[T]) -> Result<Vec<u8>, IoErro
     out.extend_from_slice(header.as_bytes());
     out.extend(std::iter::repeat_n(b' ', pad));
     out.push(b'\n');
-    for &v in data {
-        v.put_le(&mut out);
-    }
-    Ok(out)
+    out
 }
 
 /// Encode an array (see [`encode`]) and write it with [`crate::write_atomic`].
@@ -261,7 +295,25 @@ pub fn decode(bytes: &[u8]) -> Result<NpyArray, IoError> {
             ),
         });
     }
-    let data = if dict.item_size == 4 {
+    let data = if let Some(width) = dict.str_width {
+        NpyData::Str(
+            data.chunks_exact(4 * width.max(1))
+                .map(|item| {
+                    item.chunks_exact(4)
+                        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                        .take_while(|&c| c != 0)
+                        .map(|c| char::from_u32(c).unwrap_or(char::REPLACEMENT_CHARACTER))
+                        .collect()
+                })
+                .collect(),
+        )
+    } else if dict.descr == "<i8" {
+        NpyData::I64(
+            data.chunks_exact(8)
+                .map(|b| i64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+                .collect(),
+        )
+    } else if dict.item_size == 4 {
         NpyData::F32(
             data.chunks_exact(4)
                 .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -306,6 +358,8 @@ fn py_tuple(shape: &[usize]) -> String {
 struct HeaderDict {
     descr: String,
     item_size: usize,
+    /// `Some(k)` for `'<U{k}'`.
+    str_width: Option<usize>,
     shape: Vec<usize>,
 }
 
@@ -381,14 +435,20 @@ fn parse_header(text: &str) -> Result<HeaderDict, IoError> {
     let descr = descr.ok_or_else(|| missing("descr"))?;
     let fortran = fortran.ok_or_else(|| missing("fortran_order"))?;
     let shape = shape.ok_or_else(|| missing("shape"))?;
-    let item_size = match descr.as_str() {
-        "<f4" => 4,
-        "<f8" => 8,
-        other => {
+    let str_width = descr
+        .strip_prefix("<U")
+        .and_then(|k| k.parse::<usize>().ok())
+        .filter(|&k| k > 0 && k <= 1 << 24);
+    let item_size = match (descr.as_str(), str_width) {
+        (_, Some(k)) => 4 * k,
+        ("<f4", _) => 4,
+        ("<f8" | "<i8", _) => 8,
+        (other, _) => {
             return Err(IoError::Unsupported {
                 format: FORMAT,
                 what: format!(
-                    "dtype '{other}'; expected '<f4' or '<f8' (little-endian float32/float64)"
+                    "dtype '{other}'; expected '<f4', '<f8' (little-endian float32/float64), \
+                     '<i8' (int64) or '<U{{k}}' (a string)"
                 ),
             })
         }
@@ -402,6 +462,7 @@ fn parse_header(text: &str) -> Result<HeaderDict, IoError> {
     Ok(HeaderDict {
         descr,
         item_size,
+        str_width,
         shape,
     })
 }

@@ -4,6 +4,9 @@
 //! |--------|------|
 //! | [`bvh`] | binned-SAH BVH over triangles, any-hit and closest-hit rays (`f64`) |
 //! | [`transfer`] | per-vertex diffuse transfer: unshadowed (closed form), shadowed, interreflected |
+//! | [`camera`] | pinhole camera, primary rays |
+//! | [`shading`] | per-pixel transfer images traced once, shaded under any light as dot products |
+//! | [`scene`] | procedural meshes (plane, sphere, torus, box) and the demo scene |
 //!
 //! Meshes come from [`ylm_io::mesh`]; spherical-harmonic maths (evaluation, the clamped
 //! cosine kernel, sample points) from `ylm-core`. Conventions (real SH, `cs_phase`,
@@ -23,9 +26,13 @@
 #![warn(missing_docs)]
 
 pub mod bvh;
+pub mod camera;
 mod error;
+pub mod scene;
+pub mod shading;
 pub mod transfer;
 
 pub use bvh::{Bvh, Hit};
+pub use camera::Camera;
 pub use error::RenderError;
 pub use transfer::{Albedo, BakeControl, Pass, TransferKind, TransferOptions, TransferPlan};

@@ -166,7 +166,7 @@ fn errors() {
     );
     for (dict, kind, needle) in [
         ("{'descr': '>f8', 'fortran_order': False, 'shape': (1,), }", "Unsupported", "'>f8'"),
-        ("{'descr': '<i8', 'fortran_order': False, 'shape': (1,), }", "Unsupported", "'<i8'"),
+        ("{'descr': '<i4', 'fortran_order': False, 'shape': (1,), }", "Unsupported", "'<i4'"),
         ("{'descr': '<f8', 'fortran_order': True, 'shape': (1,), }", "Unsupported", "fortran_order True"),
         ("{'descr': '<f8', 'shape': (1,), }", "InvalidHeader", "'fortran_order'"),
         ("{'descr': '<f8', 'fortran_order': False, 'shape': (1,), 'x': 1}", "InvalidHeader", "'x'"),

@@ -1,0 +1,372 @@
+//! `ylm prt`: bake per-vertex radiance transfer into `transfer.npz`, with a progress bar,
+//! Ctrl-C cancellation and checkpoints that let an interrupted bake resume.
+//!
+//! # `transfer.npz` (NumPy archive, `np.load`)
+//! | member | shape, dtype | |
+//! |---|---|---|
+//! | `transfer` | (V, n) `f64` | $T_{v,i}$: exit radiance $B_v = \sum_i T_{v,i} L_i$ for light $L$ (radiance, same frame and phase) |
+//! | `vertices` | (V, 3) `f64` | positions, the mesh's own frame |
+//! | `normals` | (V, 3) `f64` | unit vertex normals used (zero for unused vertices) |
+//! | `triangles` | (F, 3) `i64` | the triangles baked (degenerate ones removed) |
+//! | `albedo` | (V,) `f64` | diffuse albedo |
+//! | `l_max` | () `i64` | |
+//! | `conventions` | () str | JSON, the `coefficients.json` "conventions" keys plus the bake's settings |
+//!
+//! # Checkpoints
+//! While baking, `OUTPUT.checkpoint` holds the finished passes and the finished vertex
+//! prefix of the current pass (written atomically at most every `--checkpoint-every`
+//! seconds, and on Ctrl-C). Running the same command again resumes from it; a checkpoint
+//! from other settings or another mesh is refused (`--restart` discards it). The output
+//! file appears only when the bake is complete; the checkpoint is then removed.
+
+use crate::output::write_atomic;
+use serde_json::{json, Map, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+use ylm_core::Threads;
+use ylm_render::{Albedo, BakeControl, Pass, TransferOptions, TransferPlan};
+
+/// Transfer modes of the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// Closed form, no rays: clamped cosine turned to the normal.
+    Unshadowed,
+    /// Visibility × clamped cosine, sampled.
+    Shadowed,
+    /// Shadowed plus `--bounces` interreflection passes.
+    Interreflected,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Unshadowed => "unshadowed",
+            Mode::Shadowed => "shadowed",
+            Mode::Interreflected => "interreflected",
+        }
+    }
+}
+
+/// Frame label of the mesh (recorded; no axes are converted).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum UpArg {
+    /// +Y up (glTF, most OBJ/PLY exports).
+    Y,
+    /// +Z up (ylm's frame, CAD, many STL files).
+    Z,
+}
+
+impl UpArg {
+    pub fn label(self) -> &'static str {
+        match self {
+            UpArg::Y => "+Y",
+            UpArg::Z => "+Z",
+        }
+    }
+}
+
+/// Settings of one bake.
+pub struct Options {
+    pub l_max: usize,
+    pub mode: Mode,
+    pub bounces: usize,
+    pub rays: usize,
+    pub albedo: f64,
+    pub offset: f64,
+    pub cs_phase: bool,
+    pub up: UpArg,
+    pub threads: Threads,
+    pub progress: bool,
+    pub restart: bool,
+    pub checkpoint_every: f64,
+    /// Testing hook: behave as if Ctrl-C arrived once this many vertex rows are done.
+    pub interrupt_after: Option<usize>,
+}
+
+/// Set by the Ctrl-C handler.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn install_ctrlc() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| {
+            if INTERRUPTED.swap(true, Ordering::SeqCst) {
+                // a second Ctrl-C: stop now (the last checkpoint stays)
+                std::process::exit(130);
+            }
+            eprintln!("\nylm: interrupted; saving a checkpoint (Ctrl-C again to quit at once)");
+        });
+    });
+}
+
+/// FNV-1a over the bytes of everything that determines the bake.
+fn fingerprint(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for &b in p.iter() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        h ^= 0xff;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+fn f64_bytes<const K: usize>(v: &[[f64; K]]) -> Vec<u8> {
+    v.iter().flatten().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+const MAGIC: &[u8; 10] = b"YLMPRTCK1\n";
+
+/// A bake in progress: finished passes and the finished prefix of the current one.
+struct Checkpoint {
+    key: String,
+    passes: Vec<Vec<f64>>,
+    /// (done, n) rows of the current pass
+    current: Vec<f64>,
+}
+
+impl Checkpoint {
+    fn encode(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(64 + 8 * (self.passes.iter().map(Vec::len).sum::<usize>() + self.current.len()));
+        b.extend_from_slice(MAGIC);
+        for x in [self.key.len(), self.passes.len(), self.passes.first().map_or(0, Vec::len), self.current.len()] {
+            b.extend_from_slice(&(x as u64).to_le_bytes());
+        }
+        b.extend_from_slice(self.key.as_bytes());
+        for v in self.passes.iter().flatten().chain(&self.current) {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    /// `None` if the bytes are not a whole checkpoint.
+    fn decode(bytes: &[u8]) -> Option<Checkpoint> {
+        let rest = bytes.strip_prefix(MAGIC)?;
+        let word = |i: usize| -> Option<usize> { Some(u64::from_le_bytes(rest.get(8 * i..8 * i + 8)?.try_into().ok()?) as usize) };
+        let (klen, np, plen, clen) = (word(0)?, word(1)?, word(2)?, word(3)?);
+        let body = rest.get(32..)?;
+        let nvals = np.checked_mul(plen)?.checked_add(clen)?;
+        if body.len() != klen.checked_add(nvals.checked_mul(8)?)? {
+            return None;
+        }
+        let key = String::from_utf8(body[..klen].to_vec()).ok()?;
+        let vals: Vec<f64> = body[klen..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+        let passes = (0..np).map(|p| vals[p * plen..(p + 1) * plen].to_vec()).collect();
+        Some(Checkpoint { key, passes, current: vals[np * plen..].to_vec() })
+    }
+}
+
+pub fn checkpoint_path(output: &Path) -> PathBuf {
+    let mut s = output.as_os_str().to_owned();
+    s.push(".checkpoint");
+    PathBuf::from(s)
+}
+
+pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String> {
+    if output.extension().and_then(|e| e.to_str()) != Some("npz") {
+        return Err(format!("output {}: expected a .npz file name", output.display()));
+    }
+    if opts.mode == Mode::Interreflected && opts.bounces == 0 {
+        return Err("--bounces 0 with --mode interreflected is the shadowed transfer; use --mode shadowed or --bounces >= 1".into());
+    }
+    if opts.bounces > 64 {
+        return Err(format!("--bounces {}: expected at most 64", opts.bounces));
+    }
+    if opts.rays == 0 || opts.rays > ylm_render::transfer::MAX_SAMPLES {
+        return Err(format!("--rays {}: expected 1..={} rays per vertex", opts.rays, ylm_render::transfer::MAX_SAMPLES));
+    }
+    let t0 = Instant::now();
+    let (mesh, warnings) = ylm_io::mesh::read_mesh(mesh_path).map_err(|e| e.to_string())?;
+    for w in warnings.messages() {
+        eprintln!("ylm: warning: {w}");
+    }
+    let nv = mesh.n_vertices();
+    let n = (opts.l_max + 1) * (opts.l_max + 1);
+    let n_passes = match opts.mode {
+        Mode::Interreflected => 1 + opts.bounces,
+        _ => 1,
+    };
+    // the (V, n) table, times the passes kept, before anything is allocated
+    let bytes = (nv as u128) * (n as u128) * 8 * (n_passes.min(2) as u128 + 1);
+    if bytes > 64 << 30 {
+        return Err(format!("{nv} vertices × {n} coefficients × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
+    }
+    let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: Albedo::Uniform(opts.albedo) };
+    let plan = TransferPlan::new(&mesh, &topts).map_err(|e| e.to_string())?;
+    let t_plan = t0.elapsed().as_secs_f64();
+    let key = format!(
+        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {:e} offset {:e}",
+        fingerprint(&[&f64_bytes(&mesh.positions), &mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>(), &f64_bytes(plan.normals())]),
+        opts.l_max,
+        opts.cs_phase,
+        opts.mode.name(),
+        if opts.mode == Mode::Interreflected { opts.bounces } else { 0 },
+        if opts.mode == Mode::Unshadowed { 0 } else { opts.rays },
+        opts.albedo,
+        opts.offset
+    );
+    let ck_path = checkpoint_path(output);
+    let mut ck = Checkpoint { key: key.clone(), passes: Vec::new(), current: Vec::new() };
+    if ck_path.exists() {
+        if opts.restart {
+            std::fs::remove_file(&ck_path).map_err(|e| format!("cannot remove {}: {e}", ck_path.display()))?;
+        } else {
+            let bytes = std::fs::read(&ck_path).map_err(|e| format!("cannot read {}: {e}", ck_path.display()))?;
+            let old = Checkpoint::decode(&bytes).ok_or_else(|| format!("{} is not a complete ylm checkpoint; remove it or pass --restart", ck_path.display()))?;
+            if old.key != key {
+                return Err(format!(
+                    "{} is from another bake ({}); expected {key}. Run with the same settings to resume, or pass --restart",
+                    ck_path.display(),
+                    old.key
+                ));
+            }
+            if old.passes.len() >= n_passes || old.passes.iter().any(|p| p.len() != nv * n) || old.current.len() > nv * n || old.current.len() % n != 0 {
+                return Err(format!("{} does not fit this bake; remove it or pass --restart", ck_path.display()));
+            }
+            ck = old;
+            eprintln!(
+                "ylm: resuming from {}: {} of {n_passes} pass(es) done, {} of {nv} vertices of the next",
+                ck_path.display(),
+                ck.passes.len(),
+                ck.current.len() / n
+            );
+        }
+    }
+    install_ctrlc();
+    let total = nv * n_passes;
+    let bar = if opts.progress {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>22} [{bar:40}] {pos}/{len} vertex passes, {per_sec}, eta {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let done_rows = AtomicUsize::new(0);
+    let cancel = AtomicBool::new(false);
+    let mut last_save = Instant::now();
+    let save_every = Duration::from_secs_f64(opts.checkpoint_every.max(0.0));
+    let t_bake = Instant::now();
+    let segment = (ylm_render::transfer::CHUNK * opts.threads.resolve() * 8).max(nv / 100).max(1);
+    while ck.passes.len() < n_passes {
+        let k = ck.passes.len();
+        if let Some(b) = &bar {
+            b.set_message(format!("pass {}/{n_passes} {}", k + 1, if k == 0 { opts.mode.name() } else { "bounce" }));
+            b.set_position((k * nv + ck.current.len() / n) as u64);
+        }
+        while ck.current.len() < nv * n {
+            let start = ck.current.len() / n;
+            let end = (start + segment).min(nv);
+            let mut out = vec![0.0; (end - start) * n];
+            let base = k * nv + start;
+            done_rows.store(base, Ordering::Relaxed);
+            let progress = |d: usize, _t: usize| {
+                let now = base + d;
+                done_rows.fetch_max(now, Ordering::Relaxed);
+                if let Some(b) = &bar {
+                    b.set_position(done_rows.load(Ordering::Relaxed) as u64);
+                }
+                if opts.interrupt_after.is_some_and(|a| now >= a) {
+                    INTERRUPTED.store(true, Ordering::SeqCst);
+                }
+                if INTERRUPTED.load(Ordering::Relaxed) {
+                    cancel.store(true, Ordering::Relaxed);
+                }
+            };
+            let pass = match (opts.mode, k) {
+                (Mode::Unshadowed, _) => Pass::Unshadowed,
+                (_, 0) => Pass::Shadowed,
+                _ => Pass::Bounce { previous: &ck.passes[k - 1] },
+            };
+            let ctl = BakeControl { threads: opts.threads, progress: Some(&progress), cancel: Some(&cancel) };
+            let r = if INTERRUPTED.load(Ordering::SeqCst) { Err(ylm_render::RenderError::Cancelled) } else { plan.bake_range(pass, start..end, &mut out, &ctl) };
+            match r {
+                Ok(()) => ck.current.extend_from_slice(&out),
+                Err(ylm_render::RenderError::Cancelled) => {
+                    if let Some(b) = &bar {
+                        b.abandon();
+                    }
+                    write_atomic(&ck_path, &ck.encode())?;
+                    let done = ck.passes.len() * nv + ck.current.len() / n;
+                    return Err(format!(
+                        "interrupted: {done} of {total} vertex passes saved in {}; run the same command again to resume. {} was not written",
+                        ck_path.display(),
+                        output.display()
+                    ));
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+            if opts.checkpoint_every >= 0.0 && last_save.elapsed() >= save_every && ck.current.len() < nv * n {
+                write_atomic(&ck_path, &ck.encode())?;
+                last_save = Instant::now();
+            }
+        }
+        let finished = std::mem::take(&mut ck.current);
+        ck.passes.push(finished);
+        if ck.passes.len() < n_passes && opts.checkpoint_every >= 0.0 && last_save.elapsed() >= save_every {
+            write_atomic(&ck_path, &ck.encode())?;
+            last_save = Instant::now();
+        }
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let t_bake = t_bake.elapsed().as_secs_f64();
+    let mut transfer = ck.passes[0].clone();
+    for p in &ck.passes[1..] {
+        transfer.iter_mut().zip(p).for_each(|(t, b)| *t += b);
+    }
+    let conv = conventions(opts, &plan);
+    let mut npz = ylm_io::npz::NpzWriter::new();
+    let tris: Vec<i64> = mesh.triangles.iter().flatten().map(|&i| i as i64).collect();
+    let e = |e: ylm_io::IoError| e.to_string();
+    npz.add("transfer", &[nv, n], &transfer).map_err(e)?;
+    npz.add("vertices", &[nv, 3], &mesh.positions.iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
+    npz.add("normals", &[nv, 3], &plan.normals().iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
+    npz.add("triangles", &[mesh.n_triangles(), 3], &tris).map_err(e)?;
+    npz.add("albedo", &[nv], &vec![opts.albedo; nv]).map_err(e)?;
+    npz.add("l_max", &[], &[opts.l_max as i64]).map_err(e)?;
+    npz.add_str("conventions", &serde_json::to_string(&Value::Object(conv)).expect("JSON")).map_err(e)?;
+    npz.write(output).map_err(e)?;
+    if ck_path.exists() {
+        std::fs::remove_file(&ck_path).map_err(|e| format!("cannot remove {}: {e}", ck_path.display()))?;
+    }
+    let rays = if opts.mode == Mode::Unshadowed { 0 } else { nv * opts.rays * n_passes };
+    println!(
+        "{nv} vertices, {} triangles, l_max = {} ({n} coefficients), {} transfer{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
+        mesh.n_triangles(),
+        opts.l_max,
+        opts.mode.name(),
+        if opts.mode == Mode::Interreflected { format!(" ({} bounces)", opts.bounces) } else { String::new() },
+        if rays > 0 { format!(" ({:.2} M rays/s)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
+    );
+    println!("wrote {}", output.display());
+    Ok(())
+}
+
+/// The `conventions` JSON of `transfer.npz`.
+fn conventions(opts: &Options, plan: &TransferPlan) -> Map<String, Value> {
+    let mut c = Map::new();
+    c.insert("normalisation".into(), json!("orthonormal"));
+    c.insert("cs_phase".into(), json!(opts.cs_phase));
+    c.insert("index".into(), json!(crate::coefficients::INDEX));
+    c.insert("up".into(), json!(opts.up.label()));
+    c.insert("handedness".into(), json!("right"));
+    c.insert("frame".into(), json!("the mesh's own coordinates (no axis conversion); light coefficients must be in this frame"));
+    c.insert("quantity".into(), json!("transfer"));
+    c.insert("light_quantity".into(), json!("radiance"));
+    c.insert("output_quantity".into(), json!("exit_radiance"));
+    c.insert("mode".into(), json!(opts.mode.name()));
+    c.insert("bounces".into(), json!(if opts.mode == Mode::Interreflected { opts.bounces } else { 0 }));
+    c.insert("rays".into(), json!(if opts.mode == Mode::Unshadowed { 0 } else { opts.rays }));
+    c.insert("sampling".into(), json!("fibonacci sphere, equal weights 4π/N"));
+    c.insert("offset".into(), json!(plan.epsilon()));
+    c.insert("albedo".into(), json!(opts.albedo));
+    c
+}

@@ -1,0 +1,178 @@
+//! Procedural meshes: planes, spheres, tori, boxes, and the demo scene built from them.
+//!
+//! Every shape comes with exact per-vertex normals (the surface's, not averaged from
+//! triangles), counter-clockwise triangles seen from outside, and its own vertices (shapes
+//! share none), so shadows and interreflections between them are resolved per vertex. The
+//! frame is ylm's: $+z$ up, right-handed (docs/CONVENTIONS.md, row "frame").
+
+use std::f64::consts::PI;
+use ylm_io::mesh::Mesh;
+
+/// A mesh under construction, with a diffuse albedo per vertex.
+#[derive(Debug, Clone, Default)]
+pub struct SceneBuilder {
+    /// (V, 3)
+    positions: Vec<[f64; 3]>,
+    /// (V, 3), unit
+    normals: Vec<[f64; 3]>,
+    /// (F, 3)
+    triangles: Vec<[u32; 3]>,
+    /// (V,)
+    albedo: Vec<f64>,
+}
+
+/// A finished scene: the mesh (with normals) and the albedo of each vertex.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The triangles, with unit vertex normals.
+    pub mesh: Mesh,
+    /// Diffuse albedo per vertex, (V,).
+    pub albedo: Vec<f64>,
+}
+
+fn normalise(v: [f64; 3]) -> [f64; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|c| c / l)
+}
+
+impl SceneBuilder {
+    /// An empty scene.
+    pub fn new() -> SceneBuilder {
+        SceneBuilder::default()
+    }
+
+    /// A grid of `(nu+1) × (nv+1)` vertices `f(s, t)` with normals `g(s, t)`, `s, t ∈ [0, 1]`,
+    /// two triangles per cell, wound so that `∂f/∂s × ∂f/∂t` faces out.
+    fn grid(
+        &mut self,
+        nu: usize,
+        nv: usize,
+        albedo: f64,
+        f: impl Fn(f64, f64) -> [f64; 3],
+        g: impl Fn(f64, f64) -> [f64; 3],
+    ) -> &mut Self {
+        let base = self.positions.len() as u32;
+        for j in 0..=nv {
+            for i in 0..=nu {
+                let (s, t) = (i as f64 / nu as f64, j as f64 / nv as f64);
+                self.positions.push(f(s, t));
+                self.normals.push(normalise(g(s, t)));
+                self.albedo.push(albedo);
+            }
+        }
+        let row = nu as u32 + 1;
+        for j in 0..nv as u32 {
+            for i in 0..nu as u32 {
+                let a = base + j * row + i;
+                let (b, c, d) = (a + 1, a + row, a + row + 1);
+                self.triangles.push([a, b, d]);
+                self.triangles.push([a, d, c]);
+            }
+        }
+        self
+    }
+
+    /// A horizontal square of side `size` centred at `center`, facing $+z$, with
+    /// `cells × cells` cells.
+    pub fn plane(&mut self, center: [f64; 3], size: f64, cells: usize, albedo: f64) -> &mut Self {
+        let h = size / 2.0;
+        self.grid(cells, cells, albedo, |s, t| [center[0] - h + size * s, center[1] - h + size * t, center[2]], |_, _| [0.0, 0.0, 1.0])
+    }
+
+    /// A sphere of `radius` at `center`: `rings` bands of latitude × `segments` of
+    /// longitude (the poles are rings of coincident vertices, whose zero-area triangles a
+    /// bake skips).
+    pub fn sphere(&mut self, center: [f64; 3], radius: f64, rings: usize, segments: usize, albedo: f64) -> &mut Self {
+        let dir = |s: f64, t: f64| {
+            let (theta, phi) = (PI * (1.0 - t), 2.0 * PI * s);
+            [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()]
+        };
+        self.grid(segments, rings, albedo, |s, t| {
+            let d = dir(s, t);
+            [0, 1, 2].map(|k| center[k] + radius * d[k])
+        }, |s, t| {
+            // at the poles the direction is exact; sin θ = 0 only there
+            dir(s, t)
+        })
+    }
+
+    /// A torus with tube radius `minor` around a circle of radius `major` at `center`,
+    /// whose axis is the unit vector `axis`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn torus(
+        &mut self,
+        center: [f64; 3],
+        axis: [f64; 3],
+        major: f64,
+        minor: f64,
+        segments: usize,
+        sides: usize,
+        albedo: f64,
+    ) -> &mut Self {
+        let w = normalise(axis);
+        let a = if w[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let u = normalise(cross(a, w));
+        let v = cross(w, u);
+        let frame = move |s: f64, t: f64| {
+            let (p, q) = (2.0 * PI * s, 2.0 * PI * t);
+            let radial = [0, 1, 2].map(|k| p.cos() * u[k] + p.sin() * v[k]);
+            let n = [0, 1, 2].map(|k| q.cos() * radial[k] + q.sin() * w[k]);
+            (radial, n)
+        };
+        self.grid(segments, sides, albedo, move |s, t| {
+            let (r, n) = frame(s, t);
+            [0, 1, 2].map(|k| center[k] + major * r[k] + minor * n[k])
+        }, move |s, t| frame(s, t).1)
+    }
+
+    /// An axis-aligned box from `min` to `max`, each face a grid of `cells × cells`.
+    pub fn cuboid(&mut self, min: [f64; 3], max: [f64; 3], cells: usize, albedo: f64) -> &mut Self {
+        for axis in 0..3 {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for side in [0.0, 1.0] {
+                let mut n = [0.0; 3];
+                n[axis] = if side > 0.5 { 1.0 } else { -1.0 };
+                let pos = move |s: f64, t: f64| {
+                    // (s, t) along (a, b) on the +side; swapped on the −side to keep the winding outward
+                    let (s, t) = if side > 0.5 { (s, t) } else { (t, s) };
+                    let mut p = [0.0; 3];
+                    p[axis] = if side > 0.5 { max[axis] } else { min[axis] };
+                    p[a] = min[a] + (max[a] - min[a]) * s;
+                    p[b] = min[b] + (max[b] - min[b]) * t;
+                    p
+                };
+                self.grid(cells, cells, albedo, pos, move |_, _| n);
+            }
+        }
+        self
+    }
+
+    /// Number of vertices so far.
+    pub fn n_vertices(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// The finished scene.
+    ///
+    /// # Errors
+    /// [`ylm_io::IoError`] if the scene is empty or has more than `u32::MAX` vertices.
+    pub fn build(self) -> Result<Scene, ylm_io::IoError> {
+        let mesh = Mesh::new(self.positions, self.triangles, Some(self.normals))?;
+        Ok(Scene { mesh, albedo: self.albedo })
+    }
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// The demo scene: a sphere, an upright torus and a box on a ground plane, about 16k
+/// vertices. `+z` up; the ground is the square $[-3, 3]^2$ at $z = 0$.
+pub fn demo_scene() -> Scene {
+    let mut s = SceneBuilder::new();
+    s.plane([0.0, 0.0, 0.0], 6.0, 96, 0.6)
+        .sphere([-1.1, 0.5, 0.75], 0.75, 32, 64, 0.8)
+        .torus([1.0, -0.5, 0.8], [0.0, 1.0, 0.0], 0.55, 0.25, 64, 24, 0.8)
+        .cuboid([0.2, 0.9, 0.0], [1.2, 1.9, 0.9], 10, 0.8);
+    s.build().expect("the demo scene is a valid mesh")
+}

@@ -1,0 +1,269 @@
+//! Shading as dot products: a transfer image traced once, shaded under any light.
+//!
+//! The reflection equation of precomputed radiance transfer (Sloan et al. 2002, eq. 3) at a
+//! pixel $p$ is a dot product, $B_{p,c} = \sum_i T_{p,i} L_{i,c}$, of the pixel's transfer
+//! vector with the light's SH coefficients. [`trace`] casts the primary rays of a camera once
+//! and stores, per pixel, the transfer vector of the surface it sees, interpolated
+//! barycentrically from the vertices (and averaged over `k × k` subpixel samples); a pixel
+//! whose ray misses the mesh stores $y_i(\mathbf d)$, the basis at its view direction, so the
+//! same dot product gives the light's reconstructed radiance there (the background). Every
+//! light, and every rotation of it, then costs one [`shade`] over the image: rotate the
+//! light's coefficients (`ylm_core::rotation`), never the transfer.
+//!
+//! Interpolating $T$ and then taking the dot product equals interpolating the per-vertex
+//! radiance $T_v\cdot L$ (both are linear), so [`shade_vertices`] + the same barycentrics
+//! gives the same image; the per-pixel buffer is what a deferred renderer keeps, and what
+//! the shading benchmark measures.
+//!
+//! # Layout of a [`TransferImage`]
+//! `planes`: `(H, n, W)` `f32`, row-planar: for image row `y`, `n` contiguous runs of `W`
+//! values, one per coefficient. The shading kernel streams each run with SIMD, and rows are
+//! independent, so rows go to threads; results do not depend on the thread count.
+
+use crate::bvh::Bvh;
+use crate::camera::Camera;
+use crate::error::RenderError;
+use rayon::prelude::*;
+use ylm_core::{ShEval, Threads};
+
+/// Most pixels an image may have (`width * height * supersample²` rays ≤ 2^31 as well).
+pub const MAX_PIXELS: usize = 1 << 26;
+
+/// What a pixel whose ray misses the mesh shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Background {
+    /// The light's SH reconstruction in the view direction ($y_i(\mathbf d)$ stored).
+    Light,
+    /// Zero radiance.
+    Black,
+}
+
+/// Settings of [`trace`].
+#[derive(Debug, Clone, Copy)]
+pub struct TraceOptions {
+    /// Image width W in pixels.
+    pub width: usize,
+    /// Image height H in pixels.
+    pub height: usize,
+    /// `k`: a `k × k` grid of samples per pixel (1 = the pixel centre).
+    pub supersample: usize,
+    /// What misses show.
+    pub background: Background,
+    /// `cs_phase` of the transfer (for the background basis values).
+    pub cs_phase: bool,
+    /// Threads; the image does not depend on it.
+    pub threads: Threads,
+}
+
+/// Per-pixel transfer vectors of one view (see the module docs for the layout).
+#[derive(Debug, Clone)]
+pub struct TransferImage {
+    /// W.
+    pub width: usize,
+    /// H.
+    pub height: usize,
+    /// n, coefficients per pixel.
+    pub n: usize,
+    /// `(H, n, W)` `f32`.
+    pub planes: Vec<f32>,
+    /// Fraction of each pixel's samples that hit the mesh, `(H, W)` `f32` (an alpha mask).
+    pub coverage: Vec<f32>,
+}
+
+/// Trace the view of `camera` through `bvh` (built from `triangles`) and interpolate the
+/// per-vertex `transfer` at each visible point.
+///
+/// # Shapes
+/// `triangles`: (F, 3), the ones the BVH was built from; `transfer`: (V, n) `f64`
+/// row-major, `n = (l_max+1)²`.
+///
+/// # Errors
+/// [`RenderError::InvalidArgument`] for a zero or too large image or supersampling, or an
+/// `n` that is not a square; [`RenderError::ShapeMismatch`] if `transfer` is not a whole
+/// number of rows or a triangle indexes past them.
+pub fn trace(
+    bvh: &Bvh,
+    triangles: &[[u32; 3]],
+    transfer: &[f64],
+    n: usize,
+    camera: &Camera,
+    opts: &TraceOptions,
+) -> Result<TransferImage, RenderError> {
+    let (w, h, k) = (opts.width, opts.height, opts.supersample);
+    let bad = |name: &'static str, message: String| RenderError::InvalidArgument { name, message };
+    if w == 0 || h == 0 || w.saturating_mul(h) > MAX_PIXELS {
+        return Err(bad("size", format!("{w} × {h}; expected 1..={MAX_PIXELS} pixels")));
+    }
+    if k == 0 || k > 16 || w * h * k * k > 1 << 31 {
+        return Err(bad("supersample", format!("{k}; expected 1..=16 with at most 2^31 rays in all")));
+    }
+    let l = (n as f64).sqrt().round() as usize;
+    if n == 0 || l * l != n {
+        return Err(bad("n", format!("{n}; expected a square (l_max + 1)²")));
+    }
+    if transfer.len() % n != 0 {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n})"), expected: (transfer.len() / n + 1) * n, got: transfer.len() });
+    }
+    let nv = transfer.len() / n;
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n}) for triangle {t:?}"), expected: (t.iter().max().copied().unwrap_or(0) as usize + 1) * n, got: transfer.len() });
+    }
+    let eval = ShEval::<f64>::new(l - 1, opts.cs_phase, false)?;
+    let mut planes = vec![0.0f32; h * n * w];
+    let mut coverage = vec![0.0f32; h * w];
+    let inv = 1.0 / (k * k) as f64;
+    let row = |(y, (plane, cov)): (usize, (&mut [f32], &mut [f32]))| -> Result<(), RenderError> {
+        let mut acc = vec![0.0f64; w * n]; // (W, n)
+        let mut miss_dirs: Vec<f64> = Vec::new();
+        let mut miss_px: Vec<usize> = Vec::new();
+        for x in 0..w {
+            let mut hits = 0usize;
+            for sy in 0..k {
+                for sx in 0..k {
+                    let (px, py) = (x as f64 + (sx as f64 + 0.5) / k as f64, y as f64 + (sy as f64 + 0.5) / k as f64);
+                    let d = camera.direction(px, py, w, h);
+                    match bvh.intersect(camera.eye, d, f64::INFINITY) {
+                        Some(hit) => {
+                            hits += 1;
+                            let t = triangles[hit.triangle as usize];
+                            let b = [1.0 - hit.u - hit.v, hit.u, hit.v];
+                            let a = &mut acc[x * n..(x + 1) * n];
+                            for j in 0..3 {
+                                let q = &transfer[t[j] as usize * n..(t[j] as usize + 1) * n];
+                                let bj = b[j] * inv;
+                                a.iter_mut().zip(q).for_each(|(a, q)| *a += bj * q);
+                            }
+                        }
+                        None if opts.background == Background::Light => {
+                            miss_dirs.extend_from_slice(&d);
+                            miss_px.push(x);
+                        }
+                        None => {}
+                    }
+                }
+            }
+            cov[x] = (hits as f64 * inv) as f32;
+        }
+        if !miss_px.is_empty() {
+            let mut y_vals = vec![0.0f64; miss_px.len() * n];
+            eval.eval_xyz_into(&miss_dirs, &mut y_vals, None, Threads::Count(1))?;
+            for (x, yv) in miss_px.iter().zip(y_vals.chunks_exact(n)) {
+                acc[x * n..(x + 1) * n].iter_mut().zip(yv).for_each(|(a, y)| *a += inv * y);
+            }
+        }
+        for i in 0..n {
+            for x in 0..w {
+                plane[i * w + x] = acc[x * n + i] as f32;
+            }
+        }
+        Ok(())
+    };
+    let work = planes.par_chunks_mut(n * w).zip(coverage.par_chunks_mut(w)).enumerate();
+    ylm_core::parallel::install(opts.threads, || work.try_for_each(row))?;
+    Ok(TransferImage { width: w, height: h, n, planes, coverage })
+}
+
+/// Pixels per block of the shading kernel.
+const BLOCK: usize = 64;
+
+struct ShadeRow<'a> {
+    planes: &'a [f32],
+    light: &'a [f32],
+    channels: usize,
+    width: usize,
+    out: &'a mut [f32],
+}
+
+impl pulp::WithSimd for ShadeRow<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let ShadeRow { planes, light, channels: c, width: w, out } = self;
+        let n = light.len() / c;
+        let mut x0 = 0;
+        while x0 < w {
+            let len = BLOCK.min(w - x0);
+            let mut acc = [[0.0f32; BLOCK]; 4];
+            for i in 0..n {
+                let p = &planes[i * w + x0..i * w + x0 + len];
+                for ch in 0..c.min(4) {
+                    let l = light[i * c + ch];
+                    acc[ch][..len].iter_mut().zip(p).for_each(|(a, p)| *a += l * p);
+                }
+            }
+            for (x, px) in out[x0 * c..(x0 + len) * c].chunks_exact_mut(c).enumerate() {
+                for ch in 0..c {
+                    px[ch] = acc[ch][x];
+                }
+            }
+            x0 += len;
+        }
+    }
+}
+
+/// $B_{p,c} = \sum_i T_{p,i} L_{i,c}$ for every pixel of `image`.
+///
+/// # Shapes
+/// `light`: (n, C) `f32`, C ≤ 4; `out`: (H, W, C) `f32`, interleaved.
+///
+/// # Errors
+/// [`RenderError::ShapeMismatch`] for `light` or `out`; [`RenderError::InvalidArgument`]
+/// for C outside 1..=4.
+pub fn shade_into(image: &TransferImage, light: &[f32], channels: usize, out: &mut [f32], threads: Threads) -> Result<(), RenderError> {
+    let (w, h, n) = (image.width, image.height, image.n);
+    if !(1..=4).contains(&channels) {
+        return Err(RenderError::InvalidArgument { name: "channels", message: format!("{channels}; expected 1..=4") });
+    }
+    if light.len() != n * channels {
+        return Err(RenderError::ShapeMismatch { what: format!("light ({n}, {channels})"), expected: n * channels, got: light.len() });
+    }
+    if out.len() != w * h * channels {
+        return Err(RenderError::ShapeMismatch { what: format!("out ({h}, {w}, {channels})"), expected: w * h * channels, got: out.len() });
+    }
+    let row = |(planes, out): (&[f32], &mut [f32])| {
+        ylm_core::sh::dispatch_v3(ShadeRow { planes, light, channels, width: w, out });
+    };
+    let rows = image.planes.chunks_exact(n * w).zip(out.chunks_exact_mut(w * channels));
+    if threads.resolve() <= 1 {
+        rows.for_each(row);
+    } else {
+        let rows = image.planes.par_chunks_exact(n * w).zip(out.par_chunks_exact_mut(w * channels));
+        ylm_core::parallel::install(threads, || rows.for_each(row));
+    }
+    Ok(())
+}
+
+/// [`shade_into`] into a new (H, W, C) buffer.
+///
+/// # Errors
+/// As [`shade_into`].
+pub fn shade(image: &TransferImage, light: &[f32], channels: usize, threads: Threads) -> Result<Vec<f32>, RenderError> {
+    let mut out = vec![0.0f32; image.width * image.height * channels];
+    shade_into(image, light, channels, &mut out, threads)?;
+    Ok(out)
+}
+
+/// Per-vertex exit radiance $B_{v,c} = \sum_i T_{v,i} L_{i,c}$.
+///
+/// # Shapes
+/// `transfer`: (V, n) `f64`; `light`: (n, C) `f64`; result (V, C).
+///
+/// # Errors
+/// [`RenderError::ShapeMismatch`] when `light` is not (n, C) or `transfer` not (V, n).
+pub fn shade_vertices(transfer: &[f64], n: usize, light: &[f64], channels: usize) -> Result<Vec<f64>, RenderError> {
+    if n == 0 || channels == 0 || light.len() != n * channels {
+        return Err(RenderError::ShapeMismatch { what: format!("light ({n}, {channels})"), expected: n * channels, got: light.len() });
+    }
+    if transfer.len() % n != 0 {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n})"), expected: (transfer.len() / n + 1) * n, got: transfer.len() });
+    }
+    let mut out = vec![0.0; transfer.len() / n * channels];
+    for (t, o) in transfer.chunks_exact(n).zip(out.chunks_exact_mut(channels)) {
+        for (i, ti) in t.iter().enumerate() {
+            for (ch, oc) in o.iter_mut().enumerate() {
+                *oc += ti * light[i * channels + ch];
+            }
+        }
+    }
+    Ok(out)
+}
