@@ -168,6 +168,7 @@ pub fn demo(dir: &Path) -> Result<(), String> {
     }
     let approx_html = approximation_section(dir)?;
     let lighting_html = lighting_section(dir)?;
+    let prt_html = prt_section(dir)?;
     let html = format!(
         r#"<!doctype html>
 <html><head><meta charset="utf-8"><title>ylm demo</title>
@@ -177,7 +178,8 @@ pub fn demo(dir: &Path) -> Result<(), String> {
 <p>ylm turns functions on the sphere into a few spherical-harmonic coefficients and back.
 This report shows what exists today: the real spherical harmonics y<sub>l</sub><sup>m</sup> of any degree
 (orthonormal, Condon–Shortley phase on, index <code>i = l(l+1)+m</code>; see docs/CONVENTIONS.md).
-Precomputed radiance transfer on meshes is still to come.</p>
+The sections below project an embedded HDR sky onto SH lighting, then light a scene with it through
+precomputed radiance transfer (shading as a dot product per pixel).</p>
 <h2>The real SH basis, l = 0..{l_max}</h2>
 <p>One row per degree l, one sphere per order m = −l..l (left to right). Warm: positive, cool: negative;
 colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
@@ -188,6 +190,7 @@ colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
 <p>Gram matrix of all {n} harmonics up to l = {lq} under Gauss–Legendre × uniform-φ quadrature
 ({nq} directions, exact at this degree): max |G − I| = {worst:.2e}.</p>
 {lighting_html}
+{prt_html}
 {approx_html}
 </body></html>
 "#,
@@ -336,5 +339,107 @@ is applied to the irradiance maps shown.</p>
         rs = sky.sun_radius.to_degrees(),
         ratio = sky.sun_radiance[1] / sky.radiance([0.0, 0.0, 1.0])[1],
         sun = sun[1],
+    ))
+}
+
+/// The demo's precomputed-radiance-transfer section: the procedural scene
+/// (`ylm_render::scene::demo_scene`) baked unshadowed, shadowed and interreflected, ray cast
+/// once per mode, and shaded under the sky at several rotations, with the time of each step.
+fn prt_section(dir: &Path) -> Result<String, String> {
+    use crate::render::{about_up, mesh_exposure, write_image};
+    use std::time::Instant;
+    use ylm_core::envmap::{self, sky::Sky, Layout, NanPolicy};
+    use ylm_core::rotation::Rotation;
+    use ylm_render::shading::{self, Background, TraceOptions};
+    use ylm_render::{Albedo, BakeControl, Bvh, Camera, TransferKind, TransferOptions, TransferPlan};
+    let e = |e: ylm_render::RenderError| e.to_string();
+    let (l_max, rays, bounces) = (8usize, 256usize, 2usize);
+    let n = (l_max + 1) * (l_max + 1);
+    // the light: the embedded sky at l_max, Hanning-windowed against the sun's ringing
+    let t = Instant::now();
+    let (sw, sh) = (512usize, 256usize);
+    let sky = Sky::default().latlong(sw, sh);
+    let mut light = envmap::project(&sky, sw, sh, 3, Layout::LatLong, l_max, true, NanPolicy::Error, Threads::All).map_err(|e| e.to_string())?;
+    ylm_core::window::Window::Hanning.apply(&mut light, l_max, 3).map_err(|e| e.to_string())?;
+    let t_light = t.elapsed().as_secs_f64();
+    // the scene and its transfer
+    let t = Instant::now();
+    let scene = ylm_render::scene::demo_scene();
+    let opts = TransferOptions { l_max, cs_phase: true, n_samples: rays, offset: 1e-4, albedo: Albedo::PerVertex(scene.albedo.clone()) };
+    let plan = TransferPlan::new(&scene.mesh, &opts).map_err(e)?;
+    let t_plan = t.elapsed().as_secs_f64();
+    let ctl = BakeControl::default();
+    let t = Instant::now();
+    let unshadowed = plan.bake(TransferKind::Unshadowed, &ctl).map_err(e)?;
+    let t_unsh = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let passes = plan.bake_passes(TransferKind::Interreflected { bounces }, &ctl).map_err(e)?;
+    let t_passes = t.elapsed().as_secs_f64();
+    let shadowed = passes[0].clone();
+    let mut inter = shadowed.clone();
+    for p in &passes[1..] {
+        inter.iter_mut().zip(p).for_each(|(a, b)| *a += b);
+    }
+    let nv = plan.n_vertices();
+    // the views: trace once per mode, shade once per light rotation
+    let (w, h) = (560usize, 360usize);
+    let bvh = Bvh::new(&scene.mesh.positions, &scene.mesh.triangles).map_err(e)?;
+    let (az, el, dist) = (35f64.to_radians(), 24f64.to_radians(), 7.0);
+    let target = [0.0, 0.2, 0.45];
+    let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
+    let cam = Camera::look_at(eye, target, [0.0, 0.0, 1.0], 40.0).map_err(e)?;
+    let topts = TraceOptions { width: w, height: h, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::All };
+    let rotations = [0.0f64, 90.0, 180.0, 270.0];
+    let modes: [(&str, &[f64]); 3] = [("unshadowed", &unshadowed), ("shadowed", &shadowed), ("interreflected", &inter)];
+    let mut exposure = None;
+    let mut grid = String::new();
+    let (mut t_trace, mut t_shade) = (0.0, 0.0);
+    for (name, transfer) in modes {
+        let t = Instant::now();
+        let image = shading::trace(&bvh, &scene.mesh.triangles, transfer, n, &cam, &topts).map_err(e)?;
+        t_trace += t.elapsed().as_secs_f64();
+        grid += &format!("<tr><th>{name}</th>");
+        for deg in rotations {
+            let t = Instant::now();
+            let rot = Rotation::from_matrix(about_up("+Z", deg), l_max, true).map_err(|e| e.to_string())?;
+            let l: Vec<f32> = rot.apply(&light, 3, Threads::All).map_err(|e| e.to_string())?.iter().map(|&v| v as f32).collect();
+            let rgb = shading::shade(&image, &l, 3, Threads::All).map_err(e)?;
+            t_shade += t.elapsed().as_secs_f64();
+            let x = *exposure.get_or_insert_with(|| mesh_exposure(&rgb, &image.coverage, 3));
+            let file = format!("scene_{name}_{:03}.png", deg as i64);
+            write_image(&dir.join(&file), &rgb, w, h, 3, x)?;
+            grid += &format!("<td><img src=\"{file}\" alt=\"{name}, light turned {deg}°\"></td>");
+        }
+        grid += "</tr>\n";
+    }
+    let frames = (modes.len() * rotations.len()) as f64;
+    let traced = (modes.len() * w * h * 4) as f64;
+    let head: String = rotations.iter().map(|d| format!("<th>light turned {d}°</th>")).collect();
+    Ok(format!(
+        r#"<h2>Precomputed radiance transfer: the reflection equation as a dot product</h2>
+<p>A procedural scene ({nv} vertices, {nf} triangles: a sphere, a torus and a box on a ground, albedo 0.8 and 0.6)
+lit by the sky above, projected to l_max = {l_max} ({n} coefficients) with a Hanning window against the sun's ringing.
+Each vertex v stores a transfer vector T<sub>v</sub> (Sloan, Kautz &amp; Snyder 2002) and its exit radiance is
+B<sub>v</sub> = Σ<sub>i</sub> T<sub>v,i</sub> L<sub>i</sub>: <b>unshadowed</b> T is the clamped cosine turned to the normal
+(closed form, no rays), <b>shadowed</b> T adds visibility ({rays} Fibonacci directions per vertex, BVH ray casts),
+<b>interreflected</b> T adds {bounces} bounces of light between the surfaces. Each image is ray cast once; turning the
+light is a rotation of its {n} coefficients and one dot product per pixel, never a new bake.
+Reproduce on any mesh with <code>ylm prt MESH --mode interreflected -o transfer.npz</code> and
+<code>ylm render MESH --transfer transfer.npz --light sky.hdr --rotate 0,90,180,270 -o frame.png</code>.</p>
+<style>.prt td img{{width:100%}}.prt td,.prt th{{padding:2px}}</style>
+<table class="prt"><tr><th></th>{head}</tr>
+{grid}</table>
+<table><tr><th>step</th><th>time</th></tr>
+<tr><td>sky projected to l_max = {l_max}, Hanning window</td><td>{t_light:.3} s</td></tr>
+<tr><td>transfer plan (BVH, {rays} directions, SH table)</td><td>{t_plan:.3} s</td></tr>
+<tr><td>unshadowed transfer (closed form)</td><td>{t_unsh:.3} s</td></tr>
+<tr><td>shadowed + {bounces} interreflection passes ({mrays:.2} M directions/s)</td><td>{t_passes:.2} s</td></tr>
+<tr><td>ray casting {traced_m:.1} M primary rays ({w}×{h}, 2×2 per pixel, 3 modes)</td><td>{t_trace:.2} s</td></tr>
+<tr><td>shading: rotate the light + dot product per pixel</td><td>{shade_ms:.1} ms per image</td></tr></table>
+"#,
+        nf = scene.mesh.n_triangles(),
+        mrays = (nv * rays * (1 + bounces)) as f64 / t_passes.max(1e-9) / 1e6,
+        traced_m = traced / 1e6,
+        shade_ms = 1e3 * t_shade / frames,
     ))
 }

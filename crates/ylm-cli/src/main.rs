@@ -223,7 +223,7 @@ enum Command {
         /// What rays that miss the mesh show.
         #[arg(long, value_enum, default_value_t = BackgroundArg::Light)]
         background: BackgroundArg,
-        /// Output image: .png (tone-mapped), .pfm or .hdr (linear). Sequences get _000, _001, ...
+        /// Output image: .png (tone-mapped), .exr, .pfm or .hdr (linear). Sequences get _000, _001, ...
         #[arg(short, long, default_value = "render.png")]
         output: PathBuf,
     },

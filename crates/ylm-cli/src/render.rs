@@ -214,7 +214,7 @@ fn frame_path(out: &Path, k: usize, frames: usize) -> PathBuf {
     out.with_file_name(format!("{stem}_{k:03}.{ext}"))
 }
 
-/// Write (H, W, C) linear radiance: PNG tone-mapped with `exposure`, PFM / HDR linear.
+/// Write (H, W, C) linear radiance: PNG tone-mapped with `exposure`, EXR / PFM / HDR linear.
 pub fn write_image(path: &Path, rgb: &[f32], w: usize, h: usize, c: usize, exposure: f64) -> Result<(), String> {
     let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     let three: Vec<f32> = match c {
@@ -228,20 +228,26 @@ pub fn write_image(path: &Path, rgb: &[f32], w: usize, h: usize, c: usize, expos
             let bytes = crate::output::png_rgb(w as u32, h as u32, &preview::tonemap(&v, 3, exposure))?;
             crate::output::write_atomic(path, &bytes)
         }
-        "pfm" | "hdr" => {
-            let clamped: Vec<f32> = three.iter().map(|&x| x.max(0.0)).collect();
-            let img = ylm_io::Image::from_data(w, h, 3, if ext == "pfm" { three } else { clamped }).map_err(|e| e.to_string())?;
-            let bytes = if ext == "pfm" { ylm_io::pfm::encode(&img) } else { ylm_io::hdr::encode(&img) }.map_err(|e| e.to_string())?;
+        "pfm" | "hdr" | "exr" => {
+            // Radiance HDR cannot hold negative values (SH ringing): they become 0 there only.
+            let data = if ext == "hdr" { three.iter().map(|&x| x.max(0.0)).collect() } else { three };
+            let img = ylm_io::Image::from_data(w, h, 3, data).map_err(|e| e.to_string())?;
+            let bytes = match ext.as_str() {
+                "pfm" => ylm_io::pfm::encode(&img),
+                "hdr" => ylm_io::hdr::encode(&img),
+                _ => ylm_io::exr::encode(&img, ylm_io::exr::Compression::Zip),
+            }
+            .map_err(|e| e.to_string())?;
             crate::output::write_atomic(path, &bytes)
         }
-        _ => Err(format!("output {}: expected a .png, .pfm or .hdr file name", path.display())),
+        _ => Err(format!("output {}: expected a .png, .exr, .pfm or .hdr file name", path.display())),
     }
 }
 
 pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String> {
     let ext = output.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    if !["png", "pfm", "hdr"].contains(&ext.as_str()) {
-        return Err(format!("output {}: expected a .png, .pfm or .hdr file name", output.display()));
+    if !["png", "exr", "pfm", "hdr"].contains(&ext.as_str()) {
+        return Err(format!("output {}: expected a .png, .exr, .pfm or .hdr file name", output.display()));
     }
     if !(opts.fov > 0.0 && opts.fov < 180.0) {
         return Err(format!("--fov {}: expected degrees in (0, 180)", opts.fov));

@@ -1,0 +1,225 @@
+//! `ylm prt` and `ylm render` end to end: transfer.npz against the closed form of the
+//! unshadowed transfer, interrupted bakes that resume to the same bits, rendered pixels
+//! against the exit radiance under a constant light, and bad input that writes nothing.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use ylm_io::npy::NpyData;
+
+fn ylm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ylm"))
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ylm-cli-prt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A ground square [-2, 2]² at z = 0 of `cells`² cells and, if `cube`, a unit cube above
+/// it at height 0.5 (so the ground under it is shadowed), as OBJ text.
+fn scene_obj(cells: usize, cube: bool) -> String {
+    let mut s = String::new();
+    let mut v = 0usize;
+    let k = cells + 1;
+    for j in 0..k {
+        for i in 0..k {
+            let (x, y) = (-2.0 + 4.0 * i as f64 / cells as f64, -2.0 + 4.0 * j as f64 / cells as f64);
+            s += &format!("v {x} {y} 0\n");
+        }
+    }
+    for j in 0..cells {
+        for i in 0..cells {
+            let a = 1 + j * k + i;
+            s += &format!("f {} {} {}\nf {} {} {}\n", a, a + 1, a + k + 1, a, a + k + 1, a + k);
+        }
+    }
+    v += k * k;
+    if cube {
+        for z in [0.5, 1.5] {
+            for (x, y) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                s += &format!("v {x} {y} {z}\n");
+            }
+        }
+        let b = v + 1;
+        for f in [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]] {
+            s += &format!("f {} {} {}\nf {} {} {}\n", b + f[0], b + f[1], b + f[2], b + f[0], b + f[2], b + f[3]);
+        }
+    }
+    s
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).unwrap();
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(out.status.success(), "failed: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn run_err(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success(), "expected a failure, got: {}", String::from_utf8_lossy(&out.stdout));
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn f64s(a: &ylm_io::npy::NpyArray) -> Vec<f64> {
+    match &a.data {
+        NpyData::F64(v) => v.clone(),
+        d => panic!("expected f64, got {d:?}"),
+    }
+}
+
+#[test]
+fn unshadowed_transfer_matches_the_closed_form_and_npz_layout() {
+    let d = dir("unshadowed");
+    let mesh = d.join("ground.obj");
+    write(&mesh, &scene_obj(4, false));
+    let out = d.join("t.npz");
+    run_ok(ylm().args(["prt", "--mode", "unshadowed", "--l-max", "4", "--albedo", "0.5", "--up", "z", "--no-progress", "-o"]).arg(&out).arg(&mesh));
+    let npz = ylm_io::npz::read(&out).unwrap();
+    assert_eq!(npz.names(), ["transfer", "vertices", "normals", "triangles", "albedo", "l_max", "conventions"]);
+    let t = npz.get("transfer").unwrap();
+    assert_eq!(t.shape, [25, 25]);
+    assert_eq!(npz.get("triangles").unwrap().shape, [32, 3]);
+    assert_eq!(npz.get("l_max").unwrap().data, NpyData::I64(vec![4]));
+    let NpyData::Str(conv) = &npz.get("conventions").unwrap().data else { panic!("conventions is not a string") };
+    let conv: serde_json::Value = serde_json::from_str(&conv[0]).unwrap();
+    assert_eq!(conv["mode"], "unshadowed");
+    assert_eq!(conv["up"], "+Z");
+    assert_eq!(conv["cs_phase"], true);
+    assert_eq!(conv["index"], "l(l+1)+m");
+    // Normal +z: T_lm = (ρ/π) â_l y_lm(ẑ) = (ρ/π) â_l sqrt((2l+1)/4π) δ_m0, with the
+    // clamped-cosine â_l = π, 2π/3, π/4, 0, −π/24 (Ramamoorthi–Hanrahan eq. 9).
+    let a_hat = [PI, 2.0 * PI / 3.0, PI / 4.0, 0.0, -PI / 24.0];
+    for row in f64s(t).chunks_exact(25) {
+        for l in 0..=4usize {
+            for m in -(l as i64)..=l as i64 {
+                let i = (l * l + l) as i64 + m;
+                let want = if m == 0 { 0.5 / PI * a_hat[l] * ((2 * l + 1) as f64 / (4.0 * PI)).sqrt() } else { 0.0 };
+                assert!((row[i as usize] - want).abs() < 1e-15, "l={l} m={m}: {} vs {want}", row[i as usize]);
+            }
+        }
+    }
+    std::fs::remove_dir_all(d).unwrap();
+}
+
+#[test]
+fn an_interrupted_bake_leaves_no_output_and_resumes_to_the_same_bits() {
+    let d = dir("resume");
+    let mesh = d.join("scene.obj");
+    write(&mesh, &scene_obj(24, true));
+    let args = ["prt", "--mode", "interreflected", "--bounces", "1", "--rays", "64", "--l-max", "2", "--no-progress", "--checkpoint-every", "-1"];
+    // the reference: one uninterrupted bake on one thread
+    let reference = d.join("reference.npz");
+    run_ok(ylm().args(args).args(["--threads", "1", "-o"]).arg(&reference).arg(&mesh));
+    // interrupted inside the second pass (633 vertices per pass), on two threads
+    let out = d.join("t.npz");
+    let ck = d.join("t.npz.checkpoint");
+    let e = run_err(ylm().args(args).args(["--threads", "2", "--interrupt-after", "900", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("interrupted") && e.contains("resume"), "{e}");
+    assert!(!out.exists(), "no partial output file");
+    assert!(ck.exists(), "a checkpoint is left");
+    let leftovers: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.contains(".tmp")).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    // other settings refuse the checkpoint
+    let e = run_err(ylm().args(["prt", "--mode", "shadowed", "--rays", "64", "--l-max", "2", "--no-progress", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("another bake") && e.contains("--restart"), "{e}");
+    // the same command resumes, and the result is the uninterrupted one, bit for bit
+    let out2 = run_ok(ylm().args(args).args(["--threads", "2", "-o"]).arg(&out).arg(&mesh));
+    assert!(out2.contains("wrote"), "{out2}");
+    assert!(!ck.exists(), "the checkpoint is removed when the bake completes");
+    let a = ylm_io::npz::read(&out).unwrap();
+    let b = ylm_io::npz::read(&reference).unwrap();
+    assert_eq!(f64s(a.get("transfer").unwrap()), f64s(b.get("transfer").unwrap()));
+    std::fs::remove_dir_all(d).unwrap();
+}
+
+#[test]
+fn bad_bakes_are_clear_errors_and_write_nothing() {
+    let d = dir("bad");
+    let mesh = d.join("ground.obj");
+    write(&mesh, &scene_obj(2, false));
+    let out = d.join("t.npz");
+    let e = run_err(ylm().args(["prt", "--rays", "100000000000", "--no-progress", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("--rays") && e.contains("expected"), "{e}");
+    let e = run_err(ylm().args(["prt", "--no-progress", "-o"]).arg(d.join("t.txt")).arg(&mesh));
+    assert!(e.contains(".npz"), "{e}");
+    let e = run_err(ylm().args(["prt", "--mode", "interreflected", "--bounces", "0", "--no-progress", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("bounces"), "{e}");
+    let bad = d.join("bad.obj");
+    write(&bad, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    let e = run_err(ylm().args(["prt", "--no-progress", "-o"]).arg(&out).arg(&bad));
+    assert!(e.contains("bad.obj"), "{e}");
+    let empty = d.join("empty.obj");
+    write(&empty, "# nothing\n");
+    let e = run_err(ylm().args(["prt", "--no-progress", "-o"]).arg(&out).arg(&empty));
+    assert!(e.to_lowercase().contains("empty") || e.contains("no vertices") || e.contains("no triangles"), "{e}");
+    let nan = d.join("nan.obj");
+    write(&nan, "v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    let e = run_err(ylm().args(["prt", "--no-progress", "-o"]).arg(&out).arg(&nan));
+    assert!(e.contains("nan.obj"), "{e}");
+    assert!(!out.exists());
+    std::fs::remove_dir_all(d).unwrap();
+}
+
+#[test]
+fn render_shades_the_exit_radiance_and_checks_its_inputs() {
+    let d = dir("render");
+    let mesh = d.join("scene.obj");
+    write(&mesh, &scene_obj(8, true));
+    let t = d.join("t.npz");
+    run_ok(ylm().args(["prt", "--mode", "unshadowed", "--l-max", "2", "--albedo", "0.75", "--up", "z", "--no-progress", "-o"]).arg(&t).arg(&mesh));
+    // constant unit radiance: L_00 = sqrt(4π); a diffuse surface of albedo ρ then leaves ρ
+    let light = d.join("light.json");
+    let l00 = (4.0 * PI).sqrt();
+    write(&light, &format!("{{\"l_max\": 0, \"channels\": [\"R\",\"G\",\"B\"], \"coefficients\": [[{l00}, {l00}, {l00}]], \"conventions\": {{\"cs_phase\": true, \"up\": \"+Z\", \"quantity\": \"radiance\"}}}}"));
+    let img = d.join("frame.pfm");
+    let o = run_ok(
+        ylm()
+            .args(["render", "--size", "48x32", "--supersample", "1", "--background", "black", "--rotate", "0,90", "--elevation", "60", "--transfer"])
+            .arg(&t)
+            .arg("--light")
+            .arg(&light)
+            .arg("-o")
+            .arg(&img)
+            .arg(&mesh),
+    );
+    assert!(o.contains("2 frame(s)"), "{o}");
+    for k in ["frame_000.pfm", "frame_001.pfm"] {
+        let im = ylm_io::pfm::read(d.join(k)).unwrap();
+        let (mut lit, mut black) = (0, 0);
+        for p in im.data.chunks_exact(3) {
+            if p[0] == 0.0 {
+                black += 1;
+            } else {
+                // f32 shading of f64 transfer: a few ulps of 0.75
+                assert!((p[0] - 0.75).abs() < 1e-6 && p[1] == p[0] && p[2] == p[0], "{p:?}");
+                lit += 1;
+            }
+        }
+        assert!(lit > 200 && black > 0, "{lit} lit, {black} background pixels in {k}");
+    }
+    // an EXR output reads back
+    let exr = d.join("frame.exr");
+    run_ok(ylm().args(["render", "--size", "16x16", "--transfer"]).arg(&t).arg("--light").arg(&light).arg("-o").arg(&exr).arg(&mesh));
+    assert_eq!(ylm_io::read_image(&exr).unwrap().width, 16);
+    // irradiance is not what transfer takes
+    let irr = d.join("irr.json");
+    write(&irr, &format!("{{\"l_max\": 0, \"coefficients\": [[{l00}]], \"conventions\": {{\"quantity\": \"irradiance\"}}}}"));
+    let e = run_err(ylm().args(["render", "--transfer"]).arg(&t).arg("--light").arg(&irr).arg("-o").arg(d.join("x.png")).arg(&mesh));
+    assert!(e.contains("radiance"), "{e}");
+    // another mesh than the one baked
+    let other = d.join("other.obj");
+    write(&other, &scene_obj(3, false));
+    let e = run_err(ylm().args(["render", "--transfer"]).arg(&t).arg("--light").arg(&light).arg("-o").arg(d.join("x.png")).arg(&other));
+    assert!(e.contains("not the mesh"), "{e}");
+    let e = run_err(ylm().args(["render", "--size", "10", "--transfer"]).arg(&t).arg("--light").arg(&light).arg("-o").arg(d.join("x.png")).arg(&mesh));
+    assert!(e.contains("WIDTHxHEIGHT"), "{e}");
+    assert!(!d.join("x.png").exists());
+    std::fs::remove_dir_all(d).unwrap();
+}
