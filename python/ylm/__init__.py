@@ -22,6 +22,10 @@ ylm.kernels
 ylm.lights
     Analytic lights projected exactly (directional, cone, sphere, hemisphere, ambient) and
     lighting analysis (optimal linear direction, dominant light).
+ylm.prt
+    Ray casting and precomputed radiance transfer on triangle meshes: :class:`ylm.prt.Mesh`,
+    :func:`ylm.prt.load_mesh`, :class:`ylm.prt.Bvh` (occlusion and closest-hit queries),
+    :func:`ylm.prt.transfer` (unshadowed, shadowed, interreflected) and :func:`ylm.prt.shade`.
 ylm.plot
     The lecture's pictures (matplotlib, imported on use).
 ylm.errors
@@ -30,7 +34,7 @@ ylm.errors
 Conventions are written in docs/CONVENTIONS.md.
 """
 
-from . import basis, errors, grid, kernels, lights, products, rotation, sh, sht
+from . import basis, errors, grid, kernels, lights, products, prt, rotation, sh, sht
 from .kernels import convolve
 from .products import dot, gaunt, product, product_matrix, square
 from .rotation import Rotation
@@ -73,4 +77,5 @@ __all__ = [
     "power_spectrum",
     "truncation_error",
     "bands_needed",
+    "prt",
     "errors", "YlmError", "__version__"]

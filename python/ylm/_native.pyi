@@ -200,3 +200,50 @@ def light_ambient(l_max: int) -> np.ndarray: ...
 def directxmath_scale(l_max: int) -> float: ...
 def optimal_linear_direction(coeffs: np.ndarray, cs_phase: bool, weights: Optional[list[float]] = None) -> tuple[float, float, float]: ...
 def dominant_light(coeffs: np.ndarray, cs_phase: bool, weights: Optional[list[float]] = None) -> tuple[tuple[float, float, float], list[float], list[float]]: ...
+
+# ylm.prt: ray casting and precomputed radiance transfer (crates/ylm-py/src/prt.rs).
+MAX_SAMPLES: int
+
+def mesh_read(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]: ...
+def mesh_normals_into(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray) -> None: ...
+def transfer_into(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    normals: Optional[np.ndarray],
+    l_max: int,
+    mode: str,
+    bounces: int,
+    n_samples: int,
+    albedo: Any,
+    cs_phase: bool,
+    offset: float,
+    out: np.ndarray,
+    threads: Optional[int] = None,
+) -> None: ...
+
+@final
+class Bvh:
+    def __new__(cls, vertices: np.ndarray, faces: np.ndarray) -> Bvh: ...
+    @property
+    def n_triangles(self) -> int: ...
+    @property
+    def n_nodes(self) -> int: ...
+    def occluded_into(
+        self,
+        origins: np.ndarray,
+        directions: np.ndarray,
+        t_max: float,
+        out: np.ndarray,
+        threads: Optional[int] = None,
+    ) -> None: ...
+    def intersect_into(
+        self,
+        origins: np.ndarray,
+        directions: np.ndarray,
+        t_max: float,
+        t: np.ndarray,
+        triangle: np.ndarray,
+        u: np.ndarray,
+        v: np.ndarray,
+        threads: Optional[int] = None,
+    ) -> None: ...

@@ -34,18 +34,18 @@ fn lm(i: usize) -> (i64, i64) {
     ylm_core::lm(i)
 }
 
-fn dtype_name(a: &Bound<'_, PyAny>) -> String {
+pub(crate) fn dtype_name(a: &Bound<'_, PyAny>) -> String {
     a.getattr("dtype")
         .and_then(|d| d.str().map(|s| s.to_string()))
         .unwrap_or_else(|_| a.get_type().name().map(|n| n.to_string()).unwrap_or_default())
 }
 
-fn shape_str(a: &[usize]) -> String {
+pub(crate) fn shape_str(a: &[usize]) -> String {
     format!("{a:?}").replace('[', "(").replace(']', ")")
 }
 
 /// Readonly contiguous slice of an input array of element type T.
-fn input<'py, T: Element>(a: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+pub(crate) fn input<'py, T: Element>(a: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let py = a.py();
     let arr = a
         .cast::<PyArrayDyn<T>>()
@@ -56,7 +56,7 @@ fn input<'py, T: Element>(a: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'
     Ok(arr.clone())
 }
 
-fn output<'py, T: Element>(a: &Bound<'py, PyAny>, what: &str, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+pub(crate) fn output<'py, T: Element>(a: &Bound<'py, PyAny>, what: &str, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let py = a.py();
     let arr = input::<T>(a, what)?;
     if arr.shape() != shape {

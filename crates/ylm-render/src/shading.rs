@@ -163,42 +163,63 @@ pub fn trace(
     Ok(TransferImage { width: w, height: h, n, planes, coverage })
 }
 
-/// Pixels per block of the shading kernel.
-const BLOCK: usize = 64;
-
-struct ShadeRow<'a> {
-    planes: &'a [f32],
-    light: &'a [f32],
-    channels: usize,
-    width: usize,
-    out: &'a mut [f32],
+/// One image row: `out[x, c] = Σ_i light[i, c] · planes[i, x]`, `planes` (n, W), `out`
+/// (W, C). AVX2 + FMA where the CPU has them (16 pixels × C accumulators held in
+/// registers: per coefficient two loads and 2C fused multiply-adds), else a portable loop.
+fn shade_row(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { shade_row_avx2(planes, light, c, w, out) };
+        return;
+    }
+    shade_row_portable(planes, light, c, w, 0, out);
 }
 
-impl pulp::WithSimd for ShadeRow<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let ShadeRow { planes, light, channels: c, width: w, out } = self;
-        let n = light.len() / c;
-        let mut x0 = 0;
-        while x0 < w {
-            let len = BLOCK.min(w - x0);
-            let mut acc = [[0.0f32; BLOCK]; 4];
+/// Pixels `x0..w` of [`shade_row`], one at a time (also the tail of the AVX2 path).
+fn shade_row_portable(planes: &[f32], light: &[f32], c: usize, w: usize, x0: usize, out: &mut [f32]) {
+    let n = light.len() / c;
+    for x in x0..w {
+        for ch in 0..c {
+            let mut a = 0.0f32;
             for i in 0..n {
-                let p = &planes[i * w + x0..i * w + x0 + len];
-                for ch in 0..c.min(4) {
-                    let l = light[i * c + ch];
-                    acc[ch][..len].iter_mut().zip(p).for_each(|(a, p)| *a += l * p);
-                }
+                a += light[i * c + ch] * planes[i * w + x];
             }
-            for (x, px) in out[x0 * c..(x0 + len) * c].chunks_exact_mut(c).enumerate() {
-                for ch in 0..c {
-                    px[ch] = acc[ch][x];
-                }
-            }
-            x0 += len;
+            out[x * c + ch] = a;
         }
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn shade_row_avx2(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    const B: usize = 16;
+    let n = light.len() / c;
+    assert!(planes.len() >= n * w && out.len() >= w * c && (1..=4).contains(&c));
+    let full = w / B * B;
+    let mut tmp = [0.0f32; B];
+    for x0 in (0..full).step_by(B) {
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        for i in 0..n {
+            // SAFETY: i * w + x0 + 16 <= n * w (x0 + 16 <= full <= w), checked above.
+            let p = planes.as_ptr().add(i * w + x0);
+            let (p0, p1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+            for ch in 0..c {
+                let l = _mm256_set1_ps(*light.get_unchecked(i * c + ch));
+                acc[ch][0] = _mm256_fmadd_ps(l, p0, acc[ch][0]);
+                acc[ch][1] = _mm256_fmadd_ps(l, p1, acc[ch][1]);
+            }
+        }
+        for ch in 0..c {
+            _mm256_storeu_ps(tmp.as_mut_ptr(), acc[ch][0]);
+            _mm256_storeu_ps(tmp.as_mut_ptr().add(8), acc[ch][1]);
+            for (k, v) in tmp.iter().enumerate() {
+                out[(x0 + k) * c + ch] = *v;
+            }
+        }
+    }
+    shade_row_portable(planes, light, c, w, full, out);
 }
 
 /// $B_{p,c} = \sum_i T_{p,i} L_{i,c}$ for every pixel of `image`.
@@ -220,9 +241,7 @@ pub fn shade_into(image: &TransferImage, light: &[f32], channels: usize, out: &m
     if out.len() != w * h * channels {
         return Err(RenderError::ShapeMismatch { what: format!("out ({h}, {w}, {channels})"), expected: w * h * channels, got: out.len() });
     }
-    let row = |(planes, out): (&[f32], &mut [f32])| {
-        ylm_core::sh::dispatch_v3(ShadeRow { planes, light, channels, width: w, out });
-    };
+    let row = |(planes, out): (&[f32], &mut [f32])| shade_row(planes, light, channels, w, out);
     let rows = image.planes.chunks_exact(n * w).zip(out.chunks_exact_mut(w * channels));
     if threads.resolve() <= 1 {
         rows.for_each(row);

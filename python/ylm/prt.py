@@ -1,0 +1,545 @@
+"""Precomputed radiance transfer (PRT) and ray casting on triangle meshes.
+
+The maths lives in ``crates/ylm-render`` (a binned-SAH BVH in float64, per-vertex diffuse
+transfer after Sloan, Kautz & Snyder 2002) and the mesh readers in ``crates/ylm-io``; this
+module validates, allocates and documents.
+
+- :class:`Mesh` and :func:`load_mesh` (OBJ, PLY, STL, glTF): vertices, faces, normals.
+- :class:`Bvh`: build once, then :meth:`Bvh.occluded` (any hit) and :meth:`Bvh.intersect`
+  (closest hit) on batches of rays, multithreaded; :func:`occluded` and :func:`intersect`
+  are one-shot shortcuts.
+- :func:`transfer`: per-vertex transfer vectors ``T`` (V, n), unshadowed, shadowed or
+  interreflected; :func:`shade`: exit radiance ``T @ L`` under SH lighting ``L``.
+
+Conventions (docs/CONVENTIONS.md): real orthonormal SH, flat index ``i = l(l+1)+m``,
+Condon–Shortley phase on by default, ``n = (l_max+1)**2``. All directions are in the
+**mesh's own frame**: no axis conversion is applied, so light coefficients must be projected
+in that frame (a y-up asset under z-up light needs the rotation of the "Frame" row).
+Triangles are counter-clockwise seen from the side their normal points to.
+"""
+
+from __future__ import annotations
+
+import operator
+import os
+from typing import NamedTuple, Optional, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _native
+from .errors import ArgumentError, DirectionError, DTypeError, ShapeError
+from .sh import _l_max
+
+__all__ = [
+    "Mesh",
+    "load_mesh",
+    "Bvh",
+    "Hits",
+    "occluded",
+    "intersect",
+    "transfer",
+    "shade",
+    "MODES",
+    "MAX_SAMPLES",
+]
+
+#: The transfer modes of :func:`transfer`.
+MODES = ("unshadowed", "shadowed", "interreflected")
+#: Most sample directions :func:`transfer` accepts (``ylm_render::transfer::MAX_SAMPLES``).
+MAX_SAMPLES: int = _native.MAX_SAMPLES
+
+MeshLike = Union["Mesh", Tuple[ArrayLike, ArrayLike]]
+
+#: Rows per BLAS call in :func:`shade` (2048 × 25 float32 inputs: 200 KB, in L2).
+_SHADE_ROWS = 2048
+
+
+def _points(a: ArrayLike, name: str, rows: Optional[int] = None) -> NDArray[np.float64]:
+    """(R, 3) float64, C-contiguous; floats and integers are converted, others refused."""
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "fiu":
+        raise DTypeError(f"{name}: expected float32 or float64 (or integers), got {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3 or (rows is not None and arr.shape[0] != rows):
+        want = f"({rows}, 3)" if rows is not None else "(N, 3)"
+        raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def _faces(a: ArrayLike) -> NDArray[np.int64]:
+    """(F, 3) int64, C-contiguous (indices are range-checked in Rust, which names the face)."""
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "iu":
+        raise DTypeError(f"faces: expected an integer dtype, got {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ShapeError(f"faces: expected shape (F, 3), got {arr.shape}")
+    if arr.dtype == np.uint64 and arr.size and int(arr.max()) > np.iinfo(np.int64).max:
+        raise ArgumentError(f"faces: index {int(arr.max())} is out of range (expected 0 <= index < V)")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _rays(origins: ArrayLike, directions: ArrayLike) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+    o = _points(origins, "origins")
+    d = _points(directions, "directions", rows=o.shape[0])
+    for arr, name in ((o, "origins"), (d, "directions")):
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise DirectionError(f"{name}: row {row} is not finite: {arr[row].tolist()}")
+    zero = ~d.any(axis=1)
+    if zero.any():
+        raise DirectionError(f"directions: row {int(np.argmax(zero))} is the zero vector")
+    return o, d
+
+
+def _t_max(t_max: float) -> float:
+    t = float(t_max)
+    if not t >= 0.0:
+        raise ArgumentError(f"t_max = {t_max}; expected a value >= 0 (inf for unbounded rays)")
+    return t
+
+
+def _threads(threads: Optional[int]) -> Optional[int]:
+    if threads is None:
+        return None
+    n = operator.index(threads)
+    if n < 0:
+        raise ArgumentError(f"threads = {n}; expected None, 0 (all cores) or a positive count")
+    return n
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+class Mesh:
+    """A triangle mesh: vertex positions, triangles and per-vertex normals.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3), float64
+        Vertex positions (float32 and integers are converted to float64). Must be finite.
+    faces : array_like, shape (F, 3), integer
+        Zero-based vertex indices of each triangle, counter-clockwise seen from outside
+        (the side the normals point to). At least one triangle.
+    normals : array_like, shape (V, 3), float64, optional
+        Per-vertex normals (normalised where used; a zero normal marks "no surface" and gets
+        zero transfer). ``None`` (default): angle-weighted normals (Thürmer–Wüthrich), see
+        ``ylm_io::mesh``; a vertex no non-degenerate triangle uses gets ``[0, 0, 0]``.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (V, 3), float64, read-only
+    faces : ndarray, shape (F, 3), int64, read-only
+    normals : ndarray, shape (V, 3), float64, read-only
+    warnings : tuple of str
+        What :func:`load_mesh` cleaned or noticed (degenerate triangles removed, duplicate
+        triangles, recomputed normals, ...); empty for a mesh built from arrays, which is
+        taken as given.
+
+    Raises
+    ------
+    DTypeError, ShapeError
+        Wrong dtype or shape (including an empty mesh: no vertices or no triangles).
+    DirectionError
+        A non-finite vertex (the vertex is named).
+    ArgumentError
+        A face index outside ``0 <= index < V`` (the face and index are named).
+    """
+
+    __slots__ = ("vertices", "faces", "normals", "warnings", "_bvh")
+
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    normals: NDArray[np.float64]
+    warnings: Tuple[str, ...]
+
+    def __init__(self, vertices: ArrayLike, faces: ArrayLike, normals: Optional[ArrayLike] = None) -> None:
+        v = np.array(_points(vertices, "vertices"), dtype=np.float64, copy=True)
+        f = np.array(_faces(faces), dtype=np.int64, copy=True)
+        computed = np.empty_like(v)
+        _native.mesh_normals_into(v, f, computed)  # also validates the mesh
+        if normals is None:
+            n = computed
+        else:
+            n = np.array(_points(normals, "normals", rows=v.shape[0]), copy=True)
+            if not np.isfinite(n).all():
+                row = int(np.argmax(~np.isfinite(n).all(axis=1)))
+                raise DirectionError(f"normals: row {row} is not finite: {n[row].tolist()}")
+        self._init(v, f, n, ())
+
+    def _init(self, v: np.ndarray, f: np.ndarray, n: np.ndarray, warnings: Tuple[str, ...]) -> None:
+        self.vertices = _readonly(v)
+        self.faces = _readonly(f)
+        self.normals = _readonly(n)
+        self.warnings = warnings
+        self._bvh: Optional[Bvh] = None
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices V."""
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        """Number of triangles F."""
+        return int(self.faces.shape[0])
+
+    @property
+    def bvh(self) -> "Bvh":
+        """The :class:`Bvh` of this mesh, built on first use and kept (the arrays are read-only)."""
+        if self._bvh is None:
+            self._bvh = Bvh(self.vertices, self.faces)
+        return self._bvh
+
+    def __repr__(self) -> str:
+        return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}, warnings={len(self.warnings)})"
+
+
+def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
+    """Read a triangle mesh file: OBJ, PLY (ASCII, binary, ``.ply.gz``), STL, glTF/GLB.
+
+    The format is chosen from the magic bytes, then the extension, then the content
+    (``ylm_io::mesh::read_mesh``). Positions are in the file's frame and units (no axis
+    conversion, no scaling); polygons are fan-triangulated; degenerate triangles are removed;
+    normals come from the file (normalised) or, where it has none, are angle-weighted.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    Mesh
+        With :attr:`Mesh.warnings` listing what was cleaned.
+
+    Raises
+    ------
+    FileNotFoundError, PermissionError, IsADirectoryError, OSError
+        The file could not be read (the path is named).
+    ArgumentError
+        The file is not a valid mesh (unknown format, corrupt or truncated data, a face
+        index out of range); the message names the file and what is wrong.
+    DirectionError
+        A non-finite vertex position. :class:`ShapeError`: an empty mesh.
+    """
+    v, f, n, warnings = _native.mesh_read(os.fspath(path))
+    mesh = Mesh.__new__(Mesh)
+    mesh._init(v, f, n, tuple(warnings))
+    return mesh
+
+
+class Hits(NamedTuple):
+    """Closest hits of a batch of R rays (see :meth:`Bvh.intersect`)."""
+
+    #: (R,) float64: ray parameter of the hit, in units of the direction's length; inf on a miss.
+    t: NDArray[np.float64]
+    #: (R,) int64: index of the triangle hit (into ``faces``); -1 on a miss.
+    triangle: NDArray[np.int64]
+    #: (R,) float64: barycentric weight of the triangle's second vertex; nan on a miss.
+    u: NDArray[np.float64]
+    #: (R,) float64: barycentric weight of the third vertex (the first has 1 - u - v); nan on a miss.
+    v: NDArray[np.float64]
+
+
+class Bvh:
+    """A bounding volume hierarchy over a triangle mesh, built once and queried many times.
+
+    Binned surface-area-heuristic BVH in float64 (``ylm_render::bvh``, after pbrt-v4 §7.3);
+    triangles are intersected two-sided with Möller–Trumbore. Thread-safe: queries release
+    the GIL and may run from several Python threads at once.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3), float64
+        Vertex positions (float32 and integers are converted). Vertices used by a triangle
+        must be finite.
+    faces : array_like, shape (F, 3), integer
+        Zero-based vertex indices. Degenerate triangles are allowed (never hit); F = 0 gives
+        a BVH that every ray misses.
+
+    Raises
+    ------
+    DTypeError, ShapeError, ArgumentError (a face index out of range), DirectionError (a
+    non-finite vertex used by a triangle).
+
+    Notes
+    -----
+    A ray is :math:`\\mathbf o + t\\,\\mathbf d` for :math:`0 < t < t_{max}`; ``t`` is in units
+    of :math:`|\\mathbf d|` (directions are not normalised). Möller–Trumbore is not
+    watertight: a ray through a shared edge or vertex can, at rounding level, miss both
+    triangles. Results do not depend on ``threads``.
+    """
+
+    __slots__ = ("_native",)
+
+    def __init__(self, vertices: ArrayLike, faces: ArrayLike) -> None:
+        self._native = _native.Bvh(_points(vertices, "vertices"), _faces(faces))
+
+    @classmethod
+    def from_mesh(cls, mesh: Union[MeshLike, "Bvh"]) -> "Bvh":
+        """The BVH of a :class:`Mesh` (its cached one) or of a ``(vertices, faces)`` pair
+        (built now); a :class:`Bvh` is returned as is."""
+        if isinstance(mesh, Mesh):
+            return mesh.bvh
+        if isinstance(mesh, Bvh):
+            return mesh
+        vertices, faces = _pair(mesh)
+        return cls(vertices, faces)
+
+    @property
+    def n_triangles(self) -> int:
+        """Number of triangles F."""
+        return self._native.n_triangles
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of BVH nodes."""
+        return self._native.n_nodes
+
+    def occluded(
+        self, origins: ArrayLike, directions: ArrayLike, *, t_max: float = np.inf, threads: Optional[int] = None
+    ) -> NDArray[np.bool_]:
+        """Whether each ray hits any triangle (any-hit; stops at the first hit found).
+
+        Parameters
+        ----------
+        origins : array_like, shape (R, 3), float64
+            Ray origins. Must be finite.
+        directions : array_like, shape (R, 3), float64
+            Ray directions, any non-zero length; finite.
+        t_max : float, keyword-only
+            Only hits with ``0 < t < t_max`` count (``t`` in units of the direction's
+            length); default infinity.
+        threads : int, optional, keyword-only
+            ``None`` or 0: all cores. Results do not depend on it.
+
+        Returns
+        -------
+        ndarray, shape (R,), bool
+
+        Raises
+        ------
+        DTypeError, ShapeError, DirectionError (non-finite or zero rows), ArgumentError
+        (``t_max`` negative or NaN).
+        """
+        o, d = _rays(origins, directions)
+        out = np.empty(o.shape[0], dtype=np.bool_)
+        self._native.occluded_into(o, d, _t_max(t_max), out, _threads(threads))
+        return out
+
+    def intersect(
+        self, origins: ArrayLike, directions: ArrayLike, *, t_max: float = np.inf, threads: Optional[int] = None
+    ) -> Hits:
+        """The closest hit of each ray with ``0 < t < t_max``.
+
+        Parameters are those of :meth:`occluded`.
+
+        Returns
+        -------
+        Hits
+            ``(t, triangle, u, v)``, each of shape (R,): ``t`` float64 (inf on a miss),
+            ``triangle`` int64 (-1 on a miss), barycentrics ``u``, ``v`` float64 (nan on a
+            miss), so the hit point is ``(1-u-v) p0 + u p1 + v p2`` of the triangle's vertices.
+        """
+        o, d = _rays(origins, directions)
+        r = o.shape[0]
+        t = np.empty(r)
+        tri = np.empty(r, dtype=np.int64)
+        u = np.empty(r)
+        v = np.empty(r)
+        self._native.intersect_into(o, d, _t_max(t_max), t, tri, u, v, _threads(threads))
+        return Hits(t, tri, u, v)
+
+    def __repr__(self) -> str:
+        return f"ylm.prt.Bvh(triangles={self.n_triangles}, nodes={self.n_nodes})"
+
+
+def _pair(mesh: object) -> Tuple[ArrayLike, ArrayLike]:
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        return mesh[0], mesh[1]
+    raise DTypeError(f"mesh: expected a ylm.prt.Mesh or a (vertices, faces) pair, got {type(mesh).__name__}")
+
+
+def occluded(
+    mesh: Union[MeshLike, Bvh],
+    origins: ArrayLike,
+    directions: ArrayLike,
+    *,
+    t_max: float = np.inf,
+    threads: Optional[int] = None,
+) -> NDArray[np.bool_]:
+    """:meth:`Bvh.occluded` on the BVH of ``mesh`` (a :class:`Mesh`, whose BVH is cached, a
+    :class:`Bvh`, or a ``(vertices, faces)`` pair, whose BVH is built for this call)."""
+    return Bvh.from_mesh(mesh).occluded(origins, directions, t_max=t_max, threads=threads)
+
+
+def intersect(
+    mesh: Union[MeshLike, Bvh],
+    origins: ArrayLike,
+    directions: ArrayLike,
+    *,
+    t_max: float = np.inf,
+    threads: Optional[int] = None,
+) -> Hits:
+    """:meth:`Bvh.intersect` on the BVH of ``mesh`` (as :func:`occluded`)."""
+    return Bvh.from_mesh(mesh).intersect(origins, directions, t_max=t_max, threads=threads)
+
+
+def _as_mesh(mesh: object) -> Mesh:
+    if isinstance(mesh, Mesh):
+        return mesh
+    vertices, faces = _pair(mesh)
+    return Mesh(vertices, faces)
+
+
+def transfer(
+    mesh: MeshLike,
+    l_max: int,
+    *,
+    mode: str = "unshadowed",
+    bounces: int = 1,
+    n_samples: int = 256,
+    albedo: Union[float, ArrayLike] = 1.0,
+    cs_phase: bool = True,
+    offset: float = 1e-4,
+    threads: Optional[int] = None,
+) -> NDArray[np.float64]:
+    """Per-vertex diffuse transfer vectors (precomputed radiance transfer).
+
+    Exit radiance at vertex ``p`` under distant lighting with SH coefficients ``L`` is
+    ``B_p = sum_i T[p, i] L[i]`` (:func:`shade`). With albedo :math:`\\rho_p`, unit normal
+    :math:`\\mathbf n_p`, :math:`H_p(\\omega) = \\max(\\mathbf n_p\\cdot\\omega, 0)` and
+    visibility :math:`V_p(\\omega)`:
+
+    - ``"unshadowed"``: :math:`T_{p,lm} = \\frac{\\rho_p}{\\pi}\\hat a_l\\,y_l^m(\\mathbf n_p)`,
+      closed form (no rays), :math:`\\hat a_l = \\pi, 2\\pi/3, \\pi/4, 0, -\\pi/24, \\dots`
+      (Ramamoorthi–Hanrahan 2001, eq. 9);
+    - ``"shadowed"``: :math:`\\frac{\\rho_p}{\\pi}\\frac{4\\pi}{N}\\sum_s V_p(\\omega_s)
+      H_p(\\omega_s)\\,y_i(\\omega_s)` over N Fibonacci directions;
+    - ``"interreflected"``: shadowed plus ``bounces`` passes that gather the previous pass
+      from the closest hit (front faces only), after Sloan, Kautz & Snyder 2002 §5.
+
+    Parameters
+    ----------
+    mesh : Mesh or (vertices, faces)
+        The mesh; its :attr:`Mesh.normals` are used.
+    l_max : int
+        Largest SH degree; ``n = (l_max+1)**2`` values per vertex.
+    mode : {"unshadowed", "shadowed", "interreflected"}, keyword-only
+    bounces : int, keyword-only
+        Interreflection passes for ``mode="interreflected"`` (0 gives the shadowed
+        transfer); ignored otherwise.
+    n_samples : int, keyword-only
+        Sample directions N, ``1 <= N <= MAX_SAMPLES`` (ignored by ``"unshadowed"``). The
+        largest coefficient error of an unoccluded vertex at ``l_max=4`` is about 1e-3·ρ at
+        N = 256 and 2e-5·ρ at N = 4096.
+    albedo : float or array_like of shape (V,), keyword-only
+        Diffuse albedo ρ >= 0, finite; one value or one per vertex.
+    cs_phase : bool, keyword-only
+        Condon–Shortley phase in :math:`y_l^m` (docs/CONVENTIONS.md); must match the light's.
+    offset : float, keyword-only
+        Rays start at :math:`\\mathbf x_p + \\epsilon\\mathbf n_p`, with :math:`\\epsilon`
+        = ``offset`` × the bounding-box diagonal (so a ray does not hit its own vertex's
+        triangles).
+    threads : int, optional, keyword-only
+        ``None`` or 0: all cores. Results are bit-identical for any value.
+
+    Returns
+    -------
+    ndarray, shape (V, (l_max+1)**2), float64
+        ``T[p, l*(l+1)+m]``; zero rows for vertices with a zero normal.
+
+    Raises
+    ------
+    ArgumentError
+        Unknown ``mode``; ``n_samples``, ``bounces``, ``offset`` or ``albedo`` out of range.
+    LMaxError, ShapeError, DTypeError, DirectionError
+        See :mod:`ylm.errors` (and :class:`Mesh` for mesh errors).
+
+    Notes
+    -----
+    Directions are in the mesh's own frame: project the light in that frame, with the same
+    ``cs_phase``. Cost: shadowed is V·N any-hit rays, each bounce V·N closest-hit rays.
+    """
+    if mode not in MODES:
+        raise ArgumentError(f"mode: {mode!r}; expected one of {', '.join(map(repr, MODES))}")
+    m = _as_mesh(mesh)
+    l_max = _l_max(l_max)
+    n_samples = operator.index(n_samples)
+    if not 1 <= n_samples <= MAX_SAMPLES:
+        raise ArgumentError(f"n_samples: {n_samples}; expected 1 <= n_samples <= {MAX_SAMPLES} (ylm.prt.MAX_SAMPLES)")
+    bounces = operator.index(bounces)
+    if mode == "interreflected" and bounces < 0:
+        raise ArgumentError(f"bounces: {bounces}; expected an integer >= 0")
+    a = np.asarray(albedo)
+    if a.dtype.kind not in "fiu":
+        raise DTypeError(f"albedo: expected a float or a float array of shape (V,), got dtype {a.dtype}")
+    if a.ndim == 0:
+        alb: Union[float, np.ndarray] = float(a)
+    elif a.shape == (m.n_vertices,):
+        alb = np.ascontiguousarray(a, dtype=np.float64)
+    else:
+        raise ShapeError(f"albedo: expected a float or shape ({m.n_vertices},), got {a.shape}")
+    out = np.empty((m.n_vertices, (l_max + 1) ** 2))
+    _native.transfer_into(
+        m.vertices, m.faces, m.normals, l_max, mode, bounces if mode == "interreflected" else 0,
+        n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads),
+    )
+    return out
+
+
+def shade(transfer: ArrayLike, light: ArrayLike, *, out: Optional[np.ndarray] = None) -> np.ndarray:
+    """Exit radiance from transfer vectors and SH lighting: ``transfer @ light``.
+
+    A dot product over the coefficient axis, done by numpy (BLAS matmul in blocks of
+    2048 rows); this function checks shapes, keeps the dtype and picks the block size.
+
+    Parameters
+    ----------
+    transfer : array_like, shape (..., n), float32 or float64
+        Transfer vectors, e.g. (V, n) from :func:`transfer`, or an (H, W, n) image.
+    light : array_like, shape (n,) or (n, C)
+        SH coefficients of the distant radiance (C channels, e.g. RGB), in the frame and
+        ``cs_phase`` the transfer was computed in. Cast to the dtype of ``transfer``.
+    out : ndarray, optional, keyword-only
+        C-contiguous output of the shape below and ``transfer``'s dtype; returned.
+
+    Returns
+    -------
+    ndarray, shape (...,) or (..., C), the dtype of ``transfer`` (float64 for integers)
+        ``out[..., c] = sum_i transfer[..., i] * light[i, c]``. Under constant unit radiance
+        (``light[0] = sqrt(4 pi)``, the rest 0) the unshadowed transfer gives the albedo.
+
+    Raises
+    ------
+    DTypeError, ShapeError
+    """
+    t = np.asarray(transfer)
+    if t.dtype.kind not in "fiu":
+        raise DTypeError(f"transfer: expected float32 or float64, got {t.dtype}")
+    if t.dtype not in (np.float32, np.float64):
+        t = t.astype(np.float64)
+    L = np.asarray(light)
+    if L.dtype.kind not in "fiu":
+        raise DTypeError(f"light: expected real numbers, got {L.dtype}")
+    if t.ndim < 1:
+        raise ShapeError(f"transfer: expected shape (..., n), got {t.shape}")
+    n = t.shape[-1]
+    if L.ndim not in (1, 2) or L.shape[0] != n:
+        raise ShapeError(f"light: expected shape ({n},) or ({n}, C) to match transfer (..., {n}), got {L.shape}")
+    L = np.ascontiguousarray(L, dtype=t.dtype)
+    shape = tuple(t.shape[:-1]) + tuple(L.shape[1:])
+    flat = t.reshape(-1, n)
+    if out is None:
+        out = np.empty(shape, dtype=t.dtype)
+    elif not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != t.dtype or not out.flags.c_contiguous:
+        raise ShapeError(f"out: expected a C-contiguous {t.dtype} array of shape {shape}")
+    rows = out.reshape((flat.shape[0],) + tuple(L.shape[1:]))
+    # In blocks of rows: one tall (P, n) @ (n, C) BLAS call measured ~10x slower (OpenBLAS,
+    # P = 1920*1080, n = 25, C = 3) than blocks that stay in cache; each row's result is
+    # the same either way.
+    for i in range(0, flat.shape[0], _SHADE_ROWS):
+        np.matmul(flat[i : i + _SHADE_ROWS], L, out=rows[i : i + _SHADE_ROWS])
+    return out
