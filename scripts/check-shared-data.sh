@@ -12,7 +12,7 @@ if [ ! -d "$data" ]; then
 fi
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
-ylm=target/release/ylm
+ylm="${YLM:-target/release/ylm}"
 [ -x "$ylm" ] || cargo build --release -q -p ylm-cli
 for f in rnl_probe rnl_cross; do
     "$ylm" light "$data/$f.hdr" --l-max 2 --no-cs-phase -o "$out/$f" > /dev/null
@@ -28,4 +28,5 @@ print(f"rnl probe vs cross, l <= 2: max |difference| / |c00| = {worst:.2e}")
 if worst > 1e-3:
     sys.exit("angular map and vertical cross disagree: a layout is mis-oriented")
 PY
+YLM="$ylm" ./scripts/reproduce-rh-table.sh "${1:-../shared/data}"
 echo "shared-data checks passed"

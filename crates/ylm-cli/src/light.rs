@@ -302,17 +302,22 @@ fn write_previews(
         }
     }
     preview::write_png(&dir, "original.png", &orig, (ow, oh), c, exposure)?;
+    preview::write_exr(&dir, "original.exr", &orig, (ow, oh), c)?;
     let size = preview::PREVIEW_SIZE;
     let rec = preview::reconstruct(radiance, l, c, cs, size)?;
     preview::write_png(&dir, "reconstruction.png", &rec, size, c, exposure)?;
+    preview::write_exr(&dir, "reconstruction.exr", &rec, size, c)?;
     let mut irr = ZonalKernel::clamped_cosine(l).apply_to(radiance, l, c).map_err(|e| e.to_string())?;
     irr.iter_mut().for_each(|v| *v /= std::f64::consts::PI);
-    preview::write_png(&dir, "irradiance.png", &preview::reconstruct(&irr, l, c, cs, size)?, size, c, exposure)?;
+    let irr_img = preview::reconstruct(&irr, l, c, cs, size)?;
+    preview::write_png(&dir, "irradiance.png", &irr_img, size, c, exposure)?;
+    preview::write_exr(&dir, "irradiance.exr", &irr_img, size, c)?;
     let mut error_html = String::new();
     if layout == Layout::LatLong {
         let rec_o = preview::reconstruct(radiance, l, c, cs, (ow, oh))?;
         let err: Vec<f64> = orig.iter().zip(&rec_o).map(|(a, b)| (a - b).abs()).collect();
         preview::write_png(&dir, "error.png", &err, (ow, oh), c, exposure)?;
+        preview::write_exr(&dir, "error.exr", &err, (ow, oh), c)?;
         error_html = "<figure><img src=\"preview/error.png\"><figcaption>|original − reconstruction|</figcaption></figure>".into();
     }
     let html = format!(
@@ -320,7 +325,7 @@ fn write_previews(
 <html><head><meta charset="utf-8"><title>ylm light</title>
 <style>body{{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}}img{{max-width:100%}}figure{{display:inline-block;width:48%;margin:.5%}}td,th{{padding:.1em .6em;text-align:right}}</style></head>
 <body><h1>SH lighting, l_max = {l}</h1>
-<p>Tone-mapped previews (exposure {exposure:.3e}, Reinhard, sRGB); reconstructions on a {w}×{h} lat-long grid in ylm's frame (+z up at the top row).</p>
+<p>Tone-mapped previews (exposure {exposure:.3e}, Reinhard, sRGB; the linear values are beside them as preview/*.exr); reconstructions on a {w}×{h} lat-long grid in ylm's frame (+z up at the top row).</p>
 <figure><img src="preview/original.png"><figcaption>original ({layout})</figcaption></figure>
 <figure><img src="preview/reconstruction.png"><figcaption>radiance Σ c y</figcaption></figure>
 <figure><img src="preview/irradiance.png"><figcaption>irradiance / π (white Lambertian exit radiance)</figcaption></figure>

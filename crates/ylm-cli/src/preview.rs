@@ -64,6 +64,19 @@ pub fn write_png(dir: &Path, name: &str, values: &[f64], size: (usize, usize), c
     write_atomic(&dir.join(name), &png_rgb(size.0 as u32, size.1 as u32, &rgb)?)
 }
 
+/// Linear OpenEXR (f32, ZIP) of (H, W, C) values: 1 channel becomes grey RGB, more than 3
+/// keep the first 3.
+pub fn write_exr(dir: &Path, name: &str, values: &[f64], size: (usize, usize), channels: usize) -> Result<(), String> {
+    let rgb: Vec<f32> = values
+        .chunks_exact(channels)
+        .flat_map(|p| if channels >= 3 { [p[0], p[1], p[2]] } else { [p[0]; 3] })
+        .map(|v| v as f32)
+        .collect();
+    let img = ylm_io::Image::from_data(size.0, size.1, 3, rgb).map_err(|e| e.to_string())?;
+    let bytes = ylm_io::exr::encode(&img, ylm_io::exr::Compression::Zip).map_err(|e| e.to_string())?;
+    write_atomic(&dir.join(name), &bytes)
+}
+
 /// The report as an HTML table (rows: degree; columns: energy and relative error per channel).
 pub fn report_table(r: &Report, names: &[String]) -> String {
     let c = r.channels;

@@ -339,6 +339,23 @@ fn light_writes_report_previews_and_exports() {
     for f in ["index.html", "preview/original.png", "preview/reconstruction.png", "preview/irradiance.png", "preview/error.png"] {
         assert!(out.join(f).is_file(), "{f}");
     }
+    // the linear previews: the reconstruction EXR is Σ c y at the preview grid's pixel centres
+    let rec = ylm_io::read_image(out.join("preview/reconstruction.exr")).unwrap();
+    let (w, h) = (rec.width, rec.height);
+    let c: Vec<f64> = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(out.join("coefficients.json")).unwrap()).unwrap()["coefficients"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r[0].as_f64().unwrap())
+        .collect();
+    for (x, y) in [(3usize, 10usize), (w / 2, h / 2), (w - 1, h - 5)] {
+        let (theta, phi) = (std::f64::consts::PI * (y as f64 + 0.5) / h as f64, 2.0 * std::f64::consts::PI * (x as f64 + 0.5) / w as f64);
+        let d = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
+        let yv = ylm_core::eval_xyz(&d, 4, true, ylm_core::Threads::Count(1)).unwrap();
+        let want: f64 = c.iter().zip(&yv).map(|(a, b)| a * b).sum();
+        let got = rec.get(x, y, 0) as f64;
+        assert!((got - want).abs() < 1e-5 * (1.0 + want.abs()), "({x}, {y}): {got} vs {want}");
+    }
     for f in ["sh.glsl", "sh.hlsl", "sh.wgsl", "sh_threejs.json", "EXT_lights_image_based.json", "sh_unity.cs", "sh.txt"] {
         assert!(out.join(f).is_file(), "{f}");
     }
