@@ -344,7 +344,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         opts.l_max,
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { format!(" ({} bounces)", opts.bounces) } else { String::new() },
-        if rays > 0 { format!(" ({:.2} M rays/s)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
+        if rays > 0 { format!(" ({:.2} M sample directions/s; those below the tangent plane, about half, cast no ray)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
     );
     println!("wrote {}", output.display());
     Ok(())

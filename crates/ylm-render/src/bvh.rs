@@ -1,5 +1,6 @@
-//! A bounding volume hierarchy over triangles, built with the binned surface area heuristic,
-//! with any-hit (occlusion) and closest-hit ray queries, all in `f64`.
+//! A bounding volume hierarchy over triangles, built with the binned surface area heuristic
+//! and collapsed to a 4-wide tree with `f32` boxes, with any-hit (occlusion) and
+//! closest-hit ray queries whose answers are exact `f64` Möller–Trumbore.
 //!
 //! # Build (SAH, binned)
 //!
@@ -16,16 +17,45 @@
 //! stack is a fixed array). The tree is built iteratively (no recursion) and depends only
 //! on the input, so every query is reproducible bit for bit.
 //!
+//! # Layout (4-wide, `f32` boxes)
+//!
+//! The binary tree is then collapsed into a 4-wide one (\[4\], \[5\]): each 4-wide node
+//! takes the two children of a binary node and repeatedly replaces its interior child of
+//! largest surface area by that child's two children, until it holds four or only leaves.
+//! A node (128 bytes, cache-line aligned) stores its children's boxes in
+//! structure-of-arrays form, `lo_x[4], lo_y[4], lo_z[4], hi_x[4], hi_y[4], hi_z[4]` in
+//! `f32`, so that one ray meets all four boxes at once in 4-wide SIMD, plus per child
+//! either a node index or a leaf's triangle range. Boxes are rounded outward from the
+//! `f64` bounds (lower corners down, upper corners up), so an `f32` box contains its `f64`
+//! box. Triangles are stored contiguously in leaf order as $(\mathbf p_0, \mathbf e_1 =
+//! \mathbf p_1 - \mathbf p_0, \mathbf e_2 = \mathbf p_2 - \mathbf p_0)$ in `f64`, so a leaf is
+//! one contiguous run with no index indirection.
+//!
 //! # Queries
 //!
 //! Rays $\mathbf o + t\,\mathbf d$, $t \in (0, t_{max})$; $\mathbf d$ need not be unit length
-//! ($t$ is then in units of $|\mathbf d|$). Boxes are tested with the slab method, the far
-//! distance enlarged by $1 + 2\gamma_3$ so rounding never culls a box the ray touches (\[1\]
-//! §6.8.2). Triangles are intersected two-sided with Möller–Trumbore \[3\], which returns
-//! the barycentrics $(u, v)$ of the hit $\mathbf p = (1-u-v)\mathbf p_0 + u\mathbf p_1 +
-//! v\mathbf p_2$. Möller–Trumbore is not watertight: a ray through a shared edge can
-//! (rarely, at rounding level) miss both triangles. [`Bvh::occluded`] stops at the first
-//! hit found; [`Bvh::intersect`] returns the nearest, nearer child first.
+//! ($t$ is then in units of $|\mathbf d|$). Boxes are tested with the slab method in `f32`
+//! with the reciprocal direction $1/\mathbf d$ precomputed per ray, the planes met first
+//! chosen per axis by the sign of $d_c$ (\[1\] §7.3.5). The test never culls a box that the
+//! exact ray meets (\[1\] §6.8.2): the origin is rounded to `f32` away from each plane,
+//! upwards for a near plane of a positive $d_c$ and downwards for its far plane (the other
+//! way for a negative $d_c$), so each computed distance errs only by the relative rounding
+//! of $1/d_c$, of the subtraction and of the product ($\le \tfrac32\epsilon_{32}$ in all);
+//! the far distances and $t_{max}$ (rounded up) are therefore enlarged by $1 + 8\epsilon_{32}$,
+//! and an absolute $2^{-126}$ covers subnormal distances. Rays whose origin or $1/d_c$
+//! leaves the comfortable `f32` range ($|o_c| \ge 10^{30}$, $|1/d_c| \notin (10^{-30},
+//! 10^{30})$ unless infinite) take the same traversal with the slab test in `f64`, the
+//! far distance enlarged by $1 + 2\gamma_3$. A NaN slab distance ($0\cdot\infty$: origin on
+//! a slab plane of a parallel ray) leaves the interval as it is.
+//!
+//! Triangles are intersected in `f64`, two-sided, with Möller–Trumbore \[3\], which
+//! returns the barycentrics $(u, v)$ of the hit $\mathbf p = (1-u-v)\mathbf p_0 +
+//! u\mathbf p_1 + v\mathbf p_2$; the boxes only cull, so the answers (hit or miss, and $t$,
+//! $u$, $v$ bit for bit) are those of the brute-force loop [`brute_force_intersect`].
+//! Möller–Trumbore is not watertight: a ray through a shared edge can (rarely, at rounding
+//! level) miss both triangles. [`Bvh::occluded`] tests a leaf's triangles as soon as its
+//! box is hit and stops at the first hit found; [`Bvh::intersect`] visits the children
+//! hit, nearest entry distance first, and skips entries beyond the closest hit so far.
 //!
 //! # References
 //! 1. M. Pharr, W. Jakob, G. Humphreys, *Physically Based Rendering*, 4th ed. (pbrt-v4),
@@ -34,6 +64,10 @@
 //!    IEEE Symposium on Interactive Ray Tracing 2007.
 //! 3. T. Möller, B. Trumbore, "Fast, minimum storage ray-triangle intersection",
 //!    Journal of Graphics Tools 2(1) (1997) 21–28.
+//! 4. I. Wald, C. Benthin, S. Boulos, "Getting rid of packets: efficient SIMD single-ray
+//!    traversal using multi-branching BVHs", IEEE Symposium on Interactive Ray Tracing 2008.
+//! 5. I. Wald, S. Woop, C. Benthin, G. S. Johnson, M. Ernst, "Embree: a kernel framework
+//!    for efficient CPU ray tracing", ACM Transactions on Graphics 33(4) (2014) 143.
 
 use crate::error::RenderError;
 
@@ -66,8 +100,6 @@ struct Node {
     offset: u32,
     /// Number of triangles (0 for an interior node).
     count: u32,
-    /// Split axis of an interior node.
-    axis: u32,
 }
 
 /// A triangle as stored for intersection: first vertex and the two edges from it.
@@ -82,9 +114,113 @@ struct Tri {
 /// A BVH over a triangle mesh (see the module docs). `Send + Sync`; queries take `&self`.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    nodes: Vec<Node>,
+    nodes: Vec<Node4>,
     tris: Vec<Tri>,
 }
+
+/// A 4-wide node: the boxes of up to four children in structure-of-arrays `f32`, rounded
+/// outward. `b[0..3]` are the lower corners' x, y, z, `b[3..6]` the upper corners'.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Node4 {
+    b: [[f32; 4]; 6],
+    /// Leaf slot: first triangle in `tris`; interior slot: node index; empty: [`EMPTY`].
+    child: [u32; 4],
+    /// Number of triangles of a leaf slot (0 for an interior or empty slot).
+    count: [u32; 4],
+}
+
+/// Child index of an unused slot of a [`Node4`].
+const EMPTY: u32 = u32::MAX;
+
+impl Node4 {
+    const BLANK: Node4 = Node4 {
+        b: [[f32::INFINITY; 4], [f32::INFINITY; 4], [f32::INFINITY; 4], [f32::NEG_INFINITY; 4], [f32::NEG_INFINITY; 4], [f32::NEG_INFINITY; 4]],
+        child: [EMPTY; 4],
+        count: [0; 4],
+    };
+}
+
+/// Largest `f32` not above `x`.
+fn f32_down(x: f64) -> f32 {
+    let r = x as f32;
+    if r as f64 > x { r.next_down() } else { r }
+}
+/// Smallest `f32` not below `x`.
+fn f32_up(x: f64) -> f32 {
+    let r = x as f32;
+    if (r as f64) < x { r.next_up() } else { r }
+}
+
+/// Collapse the binary tree `bin` (node `i`'s children are `i + 1` and `offset`) into a
+/// 4-wide one: each 4-wide node takes the children of a binary node and opens the
+/// interior child of largest surface area until it has four (\[4\], \[5\]).
+fn collapse(bin: &[Node]) -> Vec<Node4> {
+    let mut out = vec![Node4::BLANK];
+    let area = |n: &Node| Aabb { lo: n.lo, hi: n.hi }.area();
+    let mut work: Vec<(usize, usize)> = Vec::new();
+    let set = |node: &mut Node4, k: usize, n: &Node| {
+        for c in 0..3 {
+            node.b[c][k] = f32_down(n.lo[c]);
+            node.b[3 + c][k] = f32_up(n.hi[c]);
+        }
+    };
+    if bin[0].count > 0 {
+        set(&mut out[0], 0, &bin[0]);
+        out[0].child[0] = bin[0].offset;
+        out[0].count[0] = bin[0].count;
+        return out;
+    }
+    work.push((0, 0));
+    while let Some((b, o)) = work.pop() {
+        let mut cand = [b + 1, bin[b].offset as usize, 0, 0];
+        let mut len = 2;
+        while len < 4 {
+            let mut best: Option<usize> = None;
+            for k in 0..len {
+                let n = &bin[cand[k]];
+                if n.count == 0 && best.is_none_or(|j| area(n) > area(&bin[cand[j]])) {
+                    best = Some(k);
+                }
+            }
+            let Some(k) = best else { break };
+            let c = cand[k];
+            cand[k] = c + 1;
+            cand[len] = bin[c].offset as usize;
+            len += 1;
+        }
+        for (k, &c) in cand[..len].iter().enumerate() {
+            let n = &bin[c];
+            set(&mut out[o], k, n);
+            if n.count > 0 {
+                out[o].child[k] = n.offset;
+                out[o].count[k] = n.count;
+            } else {
+                let ni = out.len();
+                out.push(Node4::BLANK);
+                out[o].child[k] = ni as u32;
+                work.push((c, ni));
+            }
+        }
+    }
+    out
+}
+
+/// A ray prepared for the `f32` box test: per axis the slab planes met first (`near`: 0
+/// for the lower corner, 3 for the upper) and last, the origin rounded so that each
+/// distance errs towards the near side for near planes and the far side for far planes,
+/// and the reciprocal direction.
+struct Ray32 {
+    near: [usize; 3],
+    far: [usize; 3],
+    o_near: [f32; 3],
+    o_far: [f32; 3],
+    inv: [f32; 3],
+}
+
+/// Relative error bound of an `f32` slab distance, with room to spare: the rounding of
+/// $1/d$ to `f32`, the subtraction and the product (each $\epsilon/2$).
+const SLAB_SLACK: f32 = 1.0 + 8.0 * f32::EPSILON;
 
 #[inline]
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -184,7 +320,7 @@ impl Bvh {
                 cb.grow_point(r.centroid);
             }
             let n = prims.len();
-            let leaf = Node { lo: bounds.lo, hi: bounds.hi, offset: start as u32, count: n as u32, axis: 0 };
+            let leaf = Node { lo: bounds.lo, hi: bounds.hi, offset: start as u32, count: n as u32 };
             if n <= 1 || depth >= MAX_DEPTH {
                 nodes.push(leaf);
                 continue;
@@ -246,7 +382,7 @@ impl Bvh {
                 }
                 partition(prims, |r| bin_of(r.centroid) <= best)
             };
-            nodes.push(Node { lo: bounds.lo, hi: bounds.hi, offset: 0, count: 0, axis: axis as u32 });
+            nodes.push(Node { lo: bounds.lo, hi: bounds.hi, offset: 0, count: 0 });
             // Left child is popped next, so it becomes node idx + 1.
             work.push((start + mid, end, depth + 1, Some(idx)));
             work.push((start, start + mid, depth + 1, None));
@@ -259,6 +395,7 @@ impl Bvh {
                 Tri { p0: a, e1: sub(b, a), e2: sub(c, a), id: r.id }
             })
             .collect();
+        let nodes = if refs.is_empty() { Vec::new() } else { collapse(&nodes) };
         Ok(Bvh { nodes, tris })
     }
 
@@ -277,7 +414,7 @@ impl Bvh {
     #[inline]
     pub fn occluded(&self, origin: [f64; 3], dir: [f64; 3], t_max: f64) -> bool {
         let mut hit = false;
-        self.traverse(origin, dir, t_max, |tri, t_max| {
+        self.traverse::<true>(origin, dir, t_max, |tri, t_max| {
             if intersect_tri(tri, origin, dir, t_max).is_some() {
                 hit = true;
                 return Some(0.0); // stop
@@ -291,7 +428,7 @@ impl Bvh {
     #[inline]
     pub fn intersect(&self, origin: [f64; 3], dir: [f64; 3], t_max: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        self.traverse(origin, dir, t_max, |tri, t_max| {
+        self.traverse::<false>(origin, dir, t_max, |tri, t_max| {
             let (t, u, v) = intersect_tri(tri, origin, dir, t_max)?;
             best = Some(Hit { triangle: tri.id, t, u, v });
             Some(t)
@@ -299,62 +436,167 @@ impl Bvh {
         best
     }
 
-    /// Visit the leaves' triangles the ray may hit, nearer child first. `visit` returns
-    /// `Some(t)` to shrink the ray to `t` (`Some(0.0)` stops the traversal).
+    /// Visit the leaves' triangles the ray may hit. `visit` returns `Some(t)` to shrink the
+    /// ray to `t` (`Some(0.0)` stops the traversal). `ANY`: leaves are tested as soon as
+    /// their box is hit and the order is the stored one; otherwise the children of a node
+    /// are visited nearest box first and boxes beyond the current `t_max` are skipped.
     #[inline]
-    fn traverse(&self, o: [f64; 3], d: [f64; 3], mut t_max: f64, mut visit: impl FnMut(&Tri, f64) -> Option<f64>) {
+    fn traverse<const ANY: bool>(&self, o: [f64; 3], d: [f64; 3], t_max: f64, visit: impl FnMut(&Tri, f64) -> Option<f64>) {
         if self.nodes.is_empty() || self.tris.is_empty() {
             return;
         }
         let inv = d.map(|x| 1.0 / x);
-        let neg = [inv[0] < 0.0, inv[1] < 0.0, inv[2] < 0.0];
-        // gamma(3) of pbrt: relative error bound of the slab distances.
-        const GAMMA3: f64 = 3.0 * f64::EPSILON * 0.5 / (1.0 - 3.0 * f64::EPSILON * 0.5);
-        let hit_box = |n: &Node, t_max: f64| {
-            let (mut t0, mut t1) = (0.0f64, t_max);
+        // The f32 box test needs the origin, the reciprocal direction and the slab
+        // distances well inside the f32 range (no overflow of o, no underflow of 1/d).
+        let fits = (0..3).all(|c| o[c].abs() < 1e30 && (inv[c].is_infinite() || (inv[c].abs() > 1e-30 && inv[c].abs() < 1e30)));
+        if fits {
+            let mut r = Ray32 { near: [0; 3], far: [3; 3], o_near: [0.0; 3], o_far: [0.0; 3], inv: [0.0; 3] };
             for c in 0..3 {
-                let (lo, hi) = if neg[c] { (n.hi[c], n.lo[c]) } else { (n.lo[c], n.hi[c]) };
-                let near = (lo - o[c]) * inv[c];
-                let far = (hi - o[c]) * inv[c] * (1.0 + 2.0 * GAMMA3);
-                // NaN (0 * inf: origin on a slab plane of a parallel ray) leaves t0/t1 as they are.
-                t0 = if near > t0 { near } else { t0 };
-                t1 = if far < t1 { far } else { t1 };
-            }
-            t0 <= t1
-        };
-        let mut stack = [0u32; MAX_DEPTH + 2];
-        let mut sp = 0usize;
-        let mut i = 0usize;
-        loop {
-            let n = &self.nodes[i];
-            if hit_box(n, t_max) {
-                if n.count > 0 {
-                    let s = n.offset as usize;
-                    for tri in &self.tris[s..s + n.count as usize] {
-                        if let Some(t) = visit(tri, t_max) {
-                            if t <= 0.0 {
-                                return;
-                            }
-                            t_max = t;
-                        }
-                    }
+                r.inv[c] = inv[c] as f32;
+                if inv[c] < 0.0 {
+                    (r.near[c], r.far[c]) = (3 + c, c);
+                    (r.o_near[c], r.o_far[c]) = (f32_down(o[c]), f32_up(o[c]));
                 } else {
-                    // Visit the child on the ray's side of the split first.
-                    let (first, second) =
-                        if neg[n.axis as usize] { (n.offset as usize, i + 1) } else { (i + 1, n.offset as usize) };
-                    stack[sp] = second as u32;
-                    sp += 1;
-                    i = first;
-                    continue;
+                    (r.near[c], r.far[c]) = (c, 3 + c);
+                    (r.o_near[c], r.o_far[c]) = (f32_up(o[c]), f32_down(o[c]));
                 }
             }
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            i = stack[sp] as usize;
+            self.traverse_with::<ANY>(t_max, visit, |n, t_max, cull| { let _ = t_max; hit_box4(&r, n, cull) });
+        } else {
+            self.traverse_with::<ANY>(t_max, visit, |n, t_max, _| hit_box4_f64(o, inv, n, t_max));
         }
     }
+
+    #[inline(always)]
+    fn traverse_with<const ANY: bool>(
+        &self,
+        mut t_max: f64,
+        mut visit: impl FnMut(&Tri, f64) -> Option<f64>,
+        hit_box: impl Fn(&Node4, f64, f32) -> ([f32; 4], u32),
+    ) {
+        // Each node replaces its own entry by at most four; depth <= MAX_DEPTH.
+        // Left uninitialised (zeroing it would cost as much as a short ray): entries below
+        // `sp` are always written before they are read.
+        let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 3 * MAX_DEPTH + 8];
+        stack[0].write((0, 0, 0.0));
+        let mut sp = 1usize;
+        // Boxes entered beyond this are skipped (the entry distance errs low by at most
+        // the slab slack).
+        let mut cull = f32_up(t_max) * SLAB_SLACK;
+        while sp > 0 {
+            sp -= 1;
+            // SAFETY: every slot below `sp` was written (the root above, pushes below).
+            let (ci, cnt, dist) = unsafe { stack[sp].assume_init() };
+            if cnt > 0 {
+                if !ANY && dist > cull {
+                    continue;
+                }
+                let s = ci as usize;
+                for tri in &self.tris[s..s + cnt as usize] {
+                    if let Some(t) = visit(tri, t_max) {
+                        if t <= 0.0 {
+                            return;
+                        }
+                        t_max = t;
+                        cull = f32_up(t_max) * SLAB_SLACK;
+                    }
+                }
+                continue;
+            }
+            if !ANY && dist > cull {
+                continue;
+            }
+            let n = &self.nodes[ci as usize];
+            let (near, mut mask) = hit_box(n, t_max, cull);
+            if ANY {
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let cnt = n.count[k];
+                    if cnt > 0 {
+                        let s = n.child[k] as usize;
+                        for tri in &self.tris[s..s + cnt as usize] {
+                            if visit(tri, t_max).is_some() {
+                                return;
+                            }
+                        }
+                    } else {
+                        stack[sp].write((n.child[k], 0, 0.0));
+                        sp += 1;
+                    }
+                }
+            } else {
+                // Push the hit children farthest first, so the nearest is popped next.
+                let base = sp;
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let e = (n.child[k], n.count[k], near[k]);
+                    let mut j = sp;
+                    // SAFETY: slots base..sp were written by this loop.
+                    while j > base && unsafe { stack[j - 1].assume_init().2 } < e.2 {
+                        stack[j] = stack[j - 1];
+                        j -= 1;
+                    }
+                    stack[j].write(e);
+                    sp += 1;
+                }
+            }
+        }
+    }
+}
+
+/// The `f32` slab test of the four boxes of `n`: entry distances and the mask of boxes hit
+/// for $t$ up to `t_hi` (the rounded-up, enlarged $t_{max}$). Conservative: with the origin rounded away from each plane
+/// ([`Ray32`]) and the far distance enlarged by [`SLAB_SLACK`], a box that the exact ray
+/// meets is never missed (\[1\] §6.8.2). A NaN distance ($0\cdot\infty$: origin on a slab
+/// plane of a parallel ray) leaves the interval as it is.
+#[inline(always)]
+fn hit_box4(r: &Ray32, n: &Node4, t_hi: f32) -> ([f32; 4], u32) {
+    let mut t0 = [0.0f32; 4];
+    let mut t1 = [t_hi; 4];
+    for c in 0..3 {
+        let (bn, bf) = (&n.b[r.near[c]], &n.b[r.far[c]]);
+        for k in 0..4 {
+            let near = (bn[k] - r.o_near[c]) * r.inv[c];
+            let far = (bf[k] - r.o_far[c]) * r.inv[c] * SLAB_SLACK;
+            t0[k] = if near > t0[k] { near } else { t0[k] };
+            t1[k] = if far < t1[k] { far } else { t1[k] };
+        }
+    }
+    // The absolute term covers rounding of distances in the subnormal range. An empty slot
+    // (lower corner +inf, upper -inf) always fails: its entry distance is +inf and its exit
+    // -inf whatever the (non-zero, non-NaN: see `traverse`) reciprocal direction.
+    let hit = [0, 1, 2, 3].map(|k| t0[k] <= t1[k] + f32::MIN_POSITIVE);
+    let mask = hit[0] as u32 | (hit[1] as u32) << 1 | (hit[2] as u32) << 2 | (hit[3] as u32) << 3;
+    (t0, mask)
+}
+
+/// [`hit_box4`] in `f64` (the pbrt-v4 test, \[1\] §6.8.2), for rays outside the `f32` range.
+fn hit_box4_f64(o: [f64; 3], inv: [f64; 3], n: &Node4, t_max: f64) -> ([f32; 4], u32) {
+    // gamma(3) of pbrt: relative error bound of the slab distances.
+    const GAMMA3: f64 = 3.0 * f64::EPSILON * 0.5 / (1.0 - 3.0 * f64::EPSILON * 0.5);
+    let mut near_out = [0.0f32; 4];
+    let mut mask = 0u32;
+    for k in 0..4 {
+        if n.child[k] == EMPTY {
+            continue;
+        }
+        let (mut t0, mut t1) = (0.0f64, t_max);
+        for c in 0..3 {
+            let (lo, hi) = (n.b[c][k] as f64, n.b[3 + c][k] as f64);
+            let (lo, hi) = if inv[c] < 0.0 { (hi, lo) } else { (lo, hi) };
+            let near = (lo - o[c]) * inv[c];
+            let far = (hi - o[c]) * inv[c] * (1.0 + 2.0 * GAMMA3);
+            t0 = if near > t0 { near } else { t0 };
+            t1 = if far < t1 { far } else { t1 };
+        }
+        if t0 <= t1 {
+            mask |= 1 << k;
+            near_out[k] = f32_down(t0);
+        }
+    }
+    (near_out, mask)
 }
 
 /// Stable-order partition: elements with `pred` first; returns their count.

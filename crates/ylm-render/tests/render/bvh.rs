@@ -81,3 +81,25 @@ fn degenerate_soups_coincident_centroids_and_zero_area_triangles() {
     let empty = Bvh::new(&[], &[]).unwrap();
     assert!(!empty.occluded([0.0; 3], [0.0, 0.0, 1.0], f64::INFINITY));
 }
+
+#[test]
+fn rays_outside_the_f32_box_test_range_take_the_f64_path_and_agree() {
+    // A direction component of 1e-35 (1/d beyond f32), or a whole direction scaled by
+    // 1e-31: the traversal falls back to the f64 slab test; answers still match brute force.
+    let mut rng = Rng::new(RNG_SEED ^ 2);
+    let (pos, tris) = soup(&mut rng, 300, 0.2);
+    let bvh = Bvh::new(&pos, &tris).unwrap();
+    for r in 0..2000 {
+        let t = tris[r % tris.len()];
+        let c = [0, 1, 2].map(|k| t.iter().map(|&i| pos[i as usize][k]).sum::<f64>() / 3.0);
+        let mut d = rng.direction();
+        d[r % 3] = if r % 2 == 0 { 1e-35 } else { -1e-35 };
+        let scale = if r % 4 >= 2 { 1e-31 } else { 1.0 };
+        let d = d.map(|x| x * scale);
+        let o = [0, 1, 2].map(|k| c[k] - 0.7 * d[k]);
+        let want = brute_force_intersect(&pos, &tris, o, d, f64::INFINITY);
+        assert_eq!(bvh.occluded(o, d, f64::INFINITY), want.is_some(), "ray {r}");
+        let got = bvh.intersect(o, d, f64::INFINITY);
+        assert_eq!(got.map(|h| (h.t, h.u, h.v)), want.map(|h| (h.t, h.u, h.v)), "ray {r}");
+    }
+}
