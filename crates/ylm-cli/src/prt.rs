@@ -189,8 +189,9 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         Mode::Interreflected => 1 + opts.bounces,
         _ => 1,
     };
-    // the (V, n) table, times the passes kept, before anything is allocated
-    let bytes = (nv as u128) * (n as u128) * 8 * (n_passes.min(2) as u128 + 1);
+    // every pass is kept until the end (V, n each), plus the current one and the total:
+    // checked before anything is allocated
+    let bytes = (nv as u128) * (n as u128) * 8 * (n_passes as u128 + 2);
     if bytes > 64 << 30 {
         return Err(format!("{nv} vertices × {n} coefficients × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
     }
