@@ -182,8 +182,7 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
         UpArg::Z => "+Z",
         UpArg::Y => {
             // ylm (x, y, z) = engine (x, −z, y): the engine frame is ylm's turned by M
-            let m = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]];
-            coeffs = Rotation::from_matrix(m, opts.l_max, cs).and_then(|r| r.apply(&coeffs, c, Threads::All)).map_err(|e| e.to_string())?;
+            coeffs = Rotation::from_matrix(crate::render::Z_TO_Y, opts.l_max, cs).and_then(|r| r.apply(&coeffs, c, Threads::All)).map_err(|e| e.to_string())?;
             "+Y"
         }
     };

@@ -613,7 +613,7 @@ pub fn eval_xyz_grad<T: Real>(
 /// measured 10–40 % slower with AVX-512 (wider stores, lower clocks), which the transforms
 /// in `sht.rs` do use. Elsewhere (and on machines without AVX2), pulp's best level.
 #[inline(always)]
-pub fn dispatch_v3<J: pulp::WithSimd>(job: J) -> J::Output {
+pub(crate) fn dispatch_v3<J: pulp::WithSimd>(job: J) -> J::Output {
     #[cfg(target_arch = "x86_64")]
     if let Some(v3) = pulp::x86::V3::try_new() {
         return v3.vectorize(move || job.with_simd(v3));
