@@ -36,6 +36,60 @@ pub enum LayoutArg {
     Angular,
     Vcross,
     Hcross,
+    /// Six faces side by side (6:1), OpenGL order +x −x +y −y +z −z.
+    Hstrip,
+    /// Six faces stacked (1:6), OpenGL order; also a directory of six face files.
+    Vstrip,
+    /// A photographed mirror ball (square; never auto-detected).
+    Mirrorball,
+}
+
+impl LayoutArg {
+    fn layout(self) -> Option<Layout> {
+        Some(match self {
+            LayoutArg::Auto => return None,
+            LayoutArg::Latlong => Layout::LatLong,
+            LayoutArg::Angular => Layout::Angular,
+            LayoutArg::Vcross => Layout::VerticalCross,
+            LayoutArg::Hcross => Layout::HorizontalCross,
+            LayoutArg::Hstrip => Layout::HorizontalStrip,
+            LayoutArg::Vstrip => Layout::VerticalStrip,
+            LayoutArg::Mirrorball => Layout::MirrorBall,
+        })
+    }
+}
+
+/// Read an environment map: an image file (layout from `--layout` or the aspect ratio) or
+/// a directory of six cube faces (stacked into a vertical strip, `ylm_io::cubemap`). RGBA
+/// keeps its RGB.
+pub fn read_environment(input: &Path, layout: LayoutArg) -> Result<(ylm_io::Image, Layout), String> {
+    let (mut img, layout) = if input.is_dir() {
+        if !matches!(layout, LayoutArg::Auto | LayoutArg::Vstrip) {
+            return Err(format!("{} is a directory of cube faces; --layout {:?} applies to single images (leave it out)", input.display(), layout));
+        }
+        (ylm_io::cubemap::read_faces(input).map_err(|e| e.to_string())?, Layout::VerticalStrip)
+    } else {
+        let img = ylm_io::read_image(input).map_err(|e| e.to_string())?;
+        let l = match layout.layout() {
+            Some(l) => l,
+            None => Layout::detect(img.width, img.height).map_err(|e| format!("{}: {e}", input.display()))?,
+        };
+        (img, l)
+    };
+    layout.check(img.width, img.height).map_err(|e| format!("{}: {e}", input.display()))?;
+    if img.channels == 4 {
+        img.data = img.data.chunks_exact(4).flat_map(|p| p[..3].to_vec()).collect();
+        img.channels = 3;
+    }
+    Ok((img, layout))
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum HandednessArg {
+    /// The map as documented for its layout (docs/CONVENTIONS.md, "Environment maps").
+    Right,
+    /// A map made for a left-handed frame: mirrored (ylm's y → −y, φ → −φ) on reading.
+    Left,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -56,6 +110,7 @@ pub struct Options {
     pub l_max: usize,
     pub window: String,
     pub layout: LayoutArg,
+    pub handedness: HandednessArg,
     pub up: UpArg,
     pub irradiance: bool,
     pub nan: NanArg,
@@ -116,20 +171,8 @@ fn write_exports(out_dir: &Path, file: &CoefficientsFile, quantity: &str, up: &s
 }
 
 pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
-    let mut img = ylm_io::read_image(input).map_err(|e| e.to_string())?;
+    let (mut img, layout) = read_environment(input, opts.layout)?;
     let (w, h) = (img.width, img.height);
-    let layout = match opts.layout {
-        LayoutArg::Auto => Layout::detect(w, h).map_err(|e| e.to_string())?,
-        LayoutArg::Latlong => Layout::LatLong,
-        LayoutArg::Angular => Layout::Angular,
-        LayoutArg::Vcross => Layout::VerticalCross,
-        LayoutArg::Hcross => Layout::HorizontalCross,
-    };
-    // keep RGB of RGBA
-    if img.channels == 4 {
-        img.data = img.data.chunks_exact(4).flat_map(|p| p[..3].to_vec()).collect();
-        img.channels = 3;
-    }
     let c = img.channels;
     let (mut n_neg, mut min_neg) = (0usize, 0.0f32);
     for v in img.data.iter_mut() {
@@ -156,6 +199,9 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
         }
         e => e.to_string(),
     })?;
+    if opts.handedness == HandednessArg::Left {
+        mirror_y(&mut coeffs, opts.l_max, c);
+    }
     let projection = coeffs.clone();
     // window: auto = the smallest Sloan λ that keeps the irradiance ≥ 0 (windows and the
     // clamped cosine are both per-degree factors, so they commute)
@@ -201,6 +247,9 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
     conv.insert("units".into(), json!(if quantity == "radiance" { "the input's pixel units" } else { "the input's pixel units × sr" }));
     conv.insert("window".into(), json!(format!("{}{win_note}", win.describe())));
     conv.insert("layout".into(), json!(layout.name()));
+    if opts.handedness == HandednessArg::Left {
+        conv.insert("input_handedness".into(), json!("left (mirrored y -> -y on reading)"));
+    }
     let mut extra = Map::new();
     extra.insert("source".into(), Value::from(input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()));
     let file = CoefficientsFile { l_max: opts.l_max, channels, coefficients: coeffs.clone(), conventions: conv, extra };
@@ -227,6 +276,17 @@ pub fn run(input: &Path, opts: &Options, out_dir: &Path) -> Result<(), String> {
         exported.iter().map(|n| format!(", {n}")).collect::<String>()
     );
     Ok(())
+}
+
+/// Mirror coefficients in ylm's y (φ → −φ): $y_l^m(x, -y, z) = \pm y_l^m(x, y, z)$ with −
+/// for the sin terms (m < 0), so those change sign.
+pub fn mirror_y(coeffs: &mut [f64], l_max: usize, c: usize) {
+    for l in 0..=l_max as i64 {
+        for m in -l..0 {
+            let i = (l * (l + 1) + m) as usize;
+            coeffs[i * c..(i + 1) * c].iter_mut().for_each(|v| *v = -*v);
+        }
+    }
 }
 
 /// `report.json`: the image's energy, per-degree energy and truncation error, and the

@@ -74,15 +74,19 @@ enum Command {
     /// Project an environment map (.hdr, .pfm, .png) onto SH lighting coefficients and write
     /// coefficients.json and coefficients.npy, each texel weighted by its exact solid angle.
     Light {
-        /// Input environment map.
+        /// Input environment map: an image, or a directory of six cube faces
+        /// (px/nx/py/ny/pz/nz, posx/negx/..., or right/left/top/bottom/front/back).
         input: PathBuf,
         /// Largest degree.
         #[arg(long, default_value_t = 2)]
         l_max: usize,
         /// Layout; `auto` reads it from the aspect ratio (2:1 lat-long, 1:1 angular map,
-        /// 3:4 vertical cross, 4:3 horizontal cross).
+        /// 3:4 vertical cross, 4:3 horizontal cross, 6:1 / 1:6 strips); a mirror ball must be named.
         #[arg(long, value_enum, default_value_t = light::LayoutArg::Auto)]
         layout: light::LayoutArg,
+        /// Handedness of the map: right (as documented per layout) or left (mirrored on reading).
+        #[arg(long, value_enum, default_value_t = light::HandednessArg::Right)]
+        handedness: light::HandednessArg,
         /// Frame of the output coefficients: z (ylm's, +z up) or y (engines, +y up).
         #[arg(long, value_enum, default_value_t = light::UpArg::Z)]
         up: light::UpArg,
@@ -260,11 +264,11 @@ fn main() -> ExitCode {
             })
         }
         Command::Approx { basis, n, function, domain, m, output } => approx::run(basis, n, &function, &domain, m, &output),
-        Command::Light { input, l_max, layout, up, irradiance, window, nan, clamp_negative, no_cs_phase, no_preview, export, output } => {
+        Command::Light { input, l_max, layout, handedness, up, irradiance, window, nan, clamp_negative, no_cs_phase, no_preview, export, output } => {
             light::parse_exports(export.as_deref()).and_then(|export| {
                 light::run(
                     &input,
-                    &light::Options { l_max, window, layout, up, irradiance, nan, clamp_negative, no_cs_phase, preview: !no_preview, export },
+                    &light::Options { l_max, window, layout, handedness, up, irradiance, nan, clamp_negative, no_cs_phase, preview: !no_preview, export },
                     &output,
                 )
             })

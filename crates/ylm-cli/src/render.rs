@@ -115,12 +115,7 @@ pub fn load_light(path: &Path, t: &Transfer, notes: &mut Vec<String>) -> Result<
         let c = f.n_channels();
         (f.coefficients, f.l_max, c, cs, up)
     } else {
-        let mut img = ylm_io::read_image(path).map_err(|e| e.to_string())?;
-        if img.channels == 4 {
-            img.data = img.data.chunks_exact(4).flat_map(|p| p[..3].to_vec()).collect();
-            img.channels = 3;
-        }
-        let layout = ylm_core::envmap::Layout::detect(img.width, img.height).map_err(|e| e.to_string())?;
+        let (img, layout) = crate::light::read_environment(path, crate::light::LayoutArg::Auto)?;
         let c = ylm_core::envmap::project(&img.data, img.width, img.height, img.channels, layout, t.l_max, t.cs_phase, ylm_core::envmap::NanPolicy::Error, Threads::All)
             .map_err(|e| format!("{}: {e}", path.display()))?;
         (c, t.l_max, img.channels, t.cs_phase, "+Z".to_string())

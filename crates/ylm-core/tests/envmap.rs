@@ -38,11 +38,14 @@ fn max_abs(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
-const LAYOUTS: [(Layout, usize, usize); 4] = [
+const LAYOUTS: [(Layout, usize, usize); 7] = [
     (Layout::LatLong, 128, 64),
     (Layout::Angular, 96, 96),
     (Layout::VerticalCross, 96, 128),
     (Layout::HorizontalCross, 128, 96),
+    (Layout::HorizontalStrip, 192, 32),
+    (Layout::VerticalStrip, 32, 192),
+    (Layout::MirrorBall, 96, 96),
 ];
 
 #[test]
@@ -65,6 +68,9 @@ fn constant_map_projects_to_c00() {
         if layout == Layout::LatLong {
             // pixel-exact: the cells tile the sphere, so l > 0 vanishes to rounding
             assert!(r1 < 1e-13 && r2 < 1e-13, "{layout:?}: other coefficients {r1:e}, {r2:e}");
+        } else if layout == Layout::MirrorBall {
+            // O(h^{3/2}) from the rim ring (see band_limited_maps_project_back_and_converge)
+            assert!(r1 < 2e-2 && r2 < r1 / 2.5, "{layout:?}: other coefficients {r1:e} → {r2:e}");
         } else {
             assert!(r1 < 1e-2 && r2 < r1 / 3.0, "{layout:?}: other coefficients {r1:e} → {r2:e}");
         }
@@ -174,6 +180,12 @@ fn band_limited_maps_project_back_and_converge() {
             max_abs(&got, &c)
         };
         let (e1, e2) = (err(1), err(2));
+        if layout == Layout::MirrorBall {
+            // the rim ring r > 1 − h holds solid angle ≈ 8πh over a θ band of width
+            // ≈ 2√(2h): the midpoint error there is O(h^{3/2}) (2.8× per doubling)
+            assert!(e2 < 2e-2 && e2 < e1 / 2.5, "{layout:?}: {e1:e} → {e2:e}");
+            continue;
+        }
         assert!(e2 < 2e-3, "{layout:?}: error {e2:e} at double resolution");
         // the f32 pixels floor the error near 1e-6; above that the midpoint rule is O(h²)
         assert!(e2 < e1 / 3.0 || e2 < 5e-6, "{layout:?}: {e1:e} → {e2:e} does not converge");

@@ -55,6 +55,16 @@ pub enum IoError {
         first_bytes: String,
     },
 
+    /// A directory of cube-map faces that cannot be used (a face missing, named twice, or
+    /// of another size).
+    #[error("cube map faces in {}: {message}", dir.display())]
+    CubeFaces {
+        /// The directory searched.
+        dir: PathBuf,
+        /// What was expected and what was found.
+        message: String,
+    },
+
     /// A legal file that uses a feature this crate does not implement.
     #[error("{format}: {what} is not supported")]
     Unsupported {

@@ -12,6 +12,9 @@
 //! | [`npy`] | NumPy `.npy` | `<f4`, `<f8`, `<i8`, `<U{k}`, C order | the same | — |
 //! | [`npz`] | NumPy `.npz` (ZIP of `.npy`) | stored or deflate members | stored | — |
 //!
+//! Cube maps given as six face files in a directory are read by [`cubemap::read_faces`]
+//! into one vertical strip.
+//!
 //! Triangle meshes (OBJ, PLY, STL, glTF 2.0) are read by [`mesh::read_mesh`] into a
 //! [`mesh::Mesh`]; see [`mesh`] for the formats, the vertex normals and the cleaning.
 //!
@@ -28,6 +31,7 @@
 
 #![warn(missing_docs)]
 
+pub mod cubemap;
 mod error;
 pub mod export;
 pub mod exr;

@@ -26,8 +26,25 @@
 //!   down. Texel solid angle in closed form from the corner function
 //!   $F(s, t) = \operatorname{atan2}(st, \sqrt{s^2+t^2+1})$:
 //!   $\Omega = F(s_1, t_1) - F(s_0, t_1) - F(s_1, t_0) + F(s_0, t_0)$.
-//!   ([`Face`] keeps the OpenGL table of six-face cube maps, whose faces are mirrored
-//!   relative to the inside view.)
+//! - **Cube strips and six-file cube maps** (6 × 1 horizontal strip, 1 × 6 vertical strip;
+//!   six separate face images are stacked into a vertical strip by the caller): faces in
+//!   OpenGL order +x, −x, +y, −y, +z, −z, each stored as the OpenGL / Direct3D table
+//!   ([`Face::direction`]) has it, s right and t down. That table describes the faces seen
+//!   from inside in a *left-handed* y-up frame (Direct3D's: +z forward); ylm reads it in its
+//!   right-handed native frame by negating z ($z_n 	o -z_n$), which makes the files
+//!   exactly the cells of the cross: +x right, −x left, +y top, −y bottom, **+z the front**
+//!   (the cross's centre, −z_n) and −z the back. This is what cmft, Filament's cmgen, three.js
+//!   (`flipEnvMap`) and the `px/nx/py/ny/pz/nz` and `right/left/top/bottom/front/back`
+//!   file sets mean.
+//! - **Mirror ball** (a photographed chrome sphere, square, the disc inscribed): the same
+//!   picture frame as the angular map (HDRShop converts between the two by the radial remap
+//!   alone). The texel at $(u, v)$, $r \le 1$, sees the direction at angle
+//!   $	heta = 2rcsin r$ from the centre direction −z_n:
+//!   $(\sin	heta\,u/r,\ \sin	heta\,v/r,\ -\cos	heta)$. Its Jacobian is constant,
+//!   $d\omega = 4\,du\,dv$ ($\sin	heta\,d	heta = 4r\,dr$), so a texel weighs exactly
+//!   4 × (area of the texel inside the disc), in closed form ([`disc_rect_area`]).
+//!   Directions near the rim are compressed without bound (the whole back hemisphere
+//!   lies in the outer ring $r > 1/\sqrt2$), which is why probes prefer the angular map.
 //!
 //! Every layout's weights total 4π to rounding (tested).
 
@@ -88,9 +105,26 @@ pub enum Layout {
     VerticalCross,
     /// Six faces in one image as a horizontal cross, W : H = 4 : 3.
     HorizontalCross,
+    /// Six faces side by side in OpenGL order (+x, −x, +y, −y, +z, −z), W : H = 6 : 1.
+    HorizontalStrip,
+    /// Six faces stacked in OpenGL order, W : H = 1 : 6 (also six face files, stacked).
+    VerticalStrip,
+    /// A photographed mirror ball, square (never auto-detected: a square is an angular map).
+    MirrorBall,
 }
 
 impl Layout {
+    /// Every layout, in the order the docs list them.
+    pub const ALL: [Layout; 7] = [
+        Layout::LatLong,
+        Layout::Angular,
+        Layout::VerticalCross,
+        Layout::HorizontalCross,
+        Layout::HorizontalStrip,
+        Layout::VerticalStrip,
+        Layout::MirrorBall,
+    ];
+
     /// Name as the CLI spells it.
     pub fn name(self) -> &'static str {
         match self {
@@ -98,11 +132,20 @@ impl Layout {
             Layout::Angular => "angular",
             Layout::VerticalCross => "vcross",
             Layout::HorizontalCross => "hcross",
+            Layout::HorizontalStrip => "hstrip",
+            Layout::VerticalStrip => "vstrip",
+            Layout::MirrorBall => "mirrorball",
         }
     }
 
+    /// The layout a CLI / Python name spells (the inverse of [`Layout::name`]).
+    pub fn from_name(name: &str) -> Option<Layout> {
+        Layout::ALL.iter().copied().find(|l| l.name() == name)
+    }
+
     /// The layout an image of this size most likely is: 2:1 lat-long, 1:1 angular map,
-    /// 3:4 vertical cross, 4:3 horizontal cross.
+    /// 3:4 vertical cross, 4:3 horizontal cross, 6:1 horizontal strip, 1:6 vertical strip.
+    /// A mirror ball is square too; it must be named.
     ///
     /// # Errors
     /// [`CoreError::InvalidArgument`] for any other aspect ratio (name it with an override).
@@ -115,11 +158,13 @@ impl Layout {
             (w, h) if w == h => Layout::Angular,
             (w, h) if 4 * w == 3 * h && w % 3 == 0 => Layout::VerticalCross,
             (w, h) if 3 * w == 4 * h && h % 3 == 0 => Layout::HorizontalCross,
+            (w, h) if w == 6 * h => Layout::HorizontalStrip,
+            (w, h) if h == 6 * w => Layout::VerticalStrip,
             _ => {
                 return Err(CoreError::InvalidArgument {
                     name: "layout",
                     message: format!(
-                        "cannot tell the layout of a {width} × {height} image (expected 2:1 lat-long, 1:1 angular, 3:4 vertical cross or 4:3 horizontal cross); name it explicitly"
+                        "cannot tell the layout of a {width} × {height} image (expected 2:1 lat-long, 1:1 angular, 3:4 vertical cross, 4:3 horizontal cross, 6:1 horizontal strip or 1:6 vertical strip); name it with --layout (latlong, angular, vcross, hcross, hstrip, vstrip, mirrorball)"
                     ),
                 })
             }
@@ -127,7 +172,7 @@ impl Layout {
     }
 
     /// Check that an image of this size fits the layout; returns the cube face size for
-    /// crosses (0 otherwise).
+    /// crosses and strips (0 otherwise).
     ///
     /// # Errors
     /// [`CoreError::InvalidArgument`] naming the expected proportions.
@@ -140,7 +185,9 @@ impl Layout {
         }
         match self {
             Layout::LatLong => Ok(0),
-            Layout::Angular => if width == height { Ok(0) } else { bad("square") },
+            Layout::Angular | Layout::MirrorBall => if width == height { Ok(0) } else { bad("square") },
+            Layout::HorizontalStrip => if width == 6 * height { Ok(height) } else { bad("6n wide and n high") },
+            Layout::VerticalStrip => if height == 6 * width { Ok(width) } else { bad("n wide and 6n high") },
             Layout::VerticalCross => if width % 3 == 0 && 4 * (width / 3) == height { Ok(width / 3) } else { bad("3n wide and 4n high") },
             Layout::HorizontalCross => if height % 3 == 0 && 4 * (height / 3) == width { Ok(height / 3) } else { bad("4n wide and 3n high") },
         }
@@ -151,6 +198,43 @@ impl Layout {
 pub fn cube_texel_solid_angle(s0: f64, s1: f64, t0: f64, t1: f64) -> f64 {
     let f = |s: f64, t: f64| (s * t).atan2((s * s + t * t + 1.0).sqrt());
     f(s1, t1) - f(s0, t1) - f(s1, t0) + f(s0, t0)
+}
+
+/// Signed area of $[0, x] \times [0, y]$ inside the unit disc (odd in x and in y).
+fn disc_corner_area(x: f64, y: f64) -> f64 {
+    let (sx, sy) = (x.signum(), y.signum());
+    let (x, y) = (x.abs().min(1.0), y.abs().min(1.0));
+    let a = if x * x + y * y <= 1.0 {
+        x * y
+    } else {
+        // height y up to u* = √(1 − y²), then the circle: ∫ √(1−u²) du = G(u) = (u√(1−u²) + asin u)/2
+        let g = |u: f64| 0.5 * (u * (1.0 - u * u).max(0.0).sqrt() + u.asin());
+        let us = (1.0 - y * y).max(0.0).sqrt();
+        y * us + g(x) - g(us)
+    };
+    sx * sy * a
+}
+
+/// Exact area of the rectangle $[u_0, u_1] \times [v_0, v_1]$ inside the unit disc, by the
+/// signed corner function $F(x, y) = |[0,x]\times[0,y] \cap D|$:
+/// $F(u_1,v_1) - F(u_0,v_1) - F(u_1,v_0) + F(u_0,v_0)$.
+pub fn disc_rect_area(u0: f64, u1: f64, v0: f64, v1: f64) -> f64 {
+    (disc_corner_area(u1, v1) - disc_corner_area(u0, v1) - disc_corner_area(u1, v0) + disc_corner_area(u0, v0)).max(0.0)
+}
+
+/// Native (y-up, right-handed) direction of face coordinates (s, t) (s right, t down) of
+/// cube face `face` in a strip or six-file cube map: the OpenGL table with z negated, i.e.
+/// the cross cell of that face ([`cross_direction`]).
+pub fn strip_face_direction(face: Face, s: f64, t: f64) -> [f64; 3] {
+    let cell = match face {
+        Face::PosX => (2, 1),
+        Face::NegX => (0, 1),
+        Face::PosY => (1, 0),
+        Face::NegY => (1, 2),
+        Face::PosZ => (1, 1),
+        Face::NegZ => (3, 1),
+    };
+    cross_direction(Layout::HorizontalCross, cell.0, cell.1, s, t).expect("every face is a cell")
 }
 
 /// Native (y-up) direction of face coordinates (s, t) ∈ [−1, 1]² (s right, t down) in cell
@@ -243,6 +327,42 @@ pub fn texels(layout: Layout, width: usize, height: usize) -> Result<(Vec<f64>, 
                     }
                     w[i] = acc;
                     dirs[3 * i..3 * i + 3].copy_from_slice(&d);
+                }
+            }
+        }
+        Layout::MirrorBall => {
+            let h = 2.0 / width as f64;
+            for row in 0..height {
+                for col in 0..width {
+                    let i = row * width + col;
+                    let (u0, v1) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
+                    let (uc, vc) = (u0 + 0.5 * h, v1 - 0.5 * h);
+                    w[i] = 4.0 * disc_rect_area(u0, u0 + h, v1 - h, v1);
+                    let r = uc.hypot(vc);
+                    let d = if r <= 1e-300 {
+                        [0.0, 0.0, -1.0]
+                    } else if r <= 1.0 {
+                        let (s, c) = (2.0 * r.asin()).sin_cos();
+                        [s * uc / r, s * vc / r, -c]
+                    } else {
+                        // a rim texel whose centre lies outside the disc: the rim direction
+                        [0.0, 0.0, 1.0]
+                    };
+                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(d));
+                }
+            }
+        }
+        Layout::HorizontalStrip | Layout::VerticalStrip => {
+            let h = 2.0 / face as f64;
+            for row in 0..height {
+                for col in 0..width {
+                    let i = row * width + col;
+                    let (x, y) = (col % face, row % face);
+                    let f = Face::ALL[if layout == Layout::HorizontalStrip { col / face } else { row / face }];
+                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
+                    let d = strip_face_direction(f, s0 + 0.5 * h, t0 + 0.5 * h);
+                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(unit(d)));
+                    w[i] = cube_texel_solid_angle(s0, s0 + h, t0, t0 + h);
                 }
             }
         }
@@ -395,6 +515,10 @@ mod tests {
             (Layout::Angular, 64, 64),
             (Layout::VerticalCross, 48, 64),
             (Layout::HorizontalCross, 64, 48),
+            (Layout::HorizontalStrip, 96, 16),
+            (Layout::VerticalStrip, 16, 96),
+            (Layout::MirrorBall, 64, 64),
+            (Layout::MirrorBall, 63, 63),
         ] {
             let (_, wt) = texels(layout, w, h).unwrap();
             let total: f64 = wt.iter().sum();
@@ -445,6 +569,59 @@ mod tests {
     }
 
     #[test]
+    fn strip_faces_are_the_opengl_table_read_right_handed() {
+        // the OpenGL / Direct3D table is left-handed; negating z makes it the cross's cells
+        for f in Face::ALL {
+            for (s, t) in [(0.0, 0.0), (0.3, -0.8), (-1.0, 1.0), (0.9, 0.2)] {
+                let g = f.direction(s, t);
+                assert_eq!(strip_face_direction(f, s, t), [g[0], g[1], -g[2]], "{f:?} at ({s}, {t})");
+            }
+        }
+        // +z is the front: the centre of the cross, looking along −z_n
+        assert_eq!(strip_face_direction(Face::PosZ, 0.0, 0.0), [0.0, 0.0, -1.0]);
+    }
+
+    #[test]
+    fn disc_rect_area_closed_form() {
+        assert!((disc_rect_area(-1.0, 1.0, -1.0, 1.0) - PI).abs() < 1e-15);
+        assert!((disc_rect_area(0.0, 1.0, 0.0, 1.0) - PI / 4.0).abs() < 1e-15);
+        assert!((disc_rect_area(-0.2, 0.3, 0.1, 0.4) - 0.5 * 0.3).abs() < 1e-15); // inside
+        assert_eq!(disc_rect_area(0.9, 1.0, 0.9, 1.0), 0.0); // outside
+        // against a fine midpoint count on a rim-crossing rectangle
+        let (u0, u1, v0, v1) = (0.55, 0.8, 0.5, 0.72);
+        let k = 2000;
+        let mut inside = 0usize;
+        for a in 0..k {
+            for b in 0..k {
+                let (u, v) = (u0 + (a as f64 + 0.5) * (u1 - u0) / k as f64, v0 + (b as f64 + 0.5) * (v1 - v0) / k as f64);
+                inside += (u * u + v * v <= 1.0) as usize;
+            }
+        }
+        let count = inside as f64 / (k * k) as f64 * (u1 - u0) * (v1 - v0);
+        assert!((disc_rect_area(u0, u1, v0, v1) - count).abs() < 2e-6, "{} vs {count}", disc_rect_area(u0, u1, v0, v1));
+    }
+
+    #[test]
+    fn mirror_ball_maps_radius_to_twice_the_arcsine() {
+        let n = 101; // odd: the centre texel sits on the axis
+        let (dirs, _) = texels(Layout::MirrorBall, n, n).unwrap();
+        let centre = (n / 2) * n + n / 2;
+        let axis = from_y_up([0.0, 0.0, -1.0]);
+        for k in 0..3 {
+            assert!((dirs[3 * centre + k] - axis[k]).abs() < 1e-15);
+        }
+        // the texel right of the centre, at u = 2·(k + ½)/n − 1: θ = 2 asin u, towards +x_n
+        let col = n / 2 + 30;
+        let u = -1.0 + 2.0 * (col as f64 + 0.5) / n as f64;
+        let i = (n / 2) * n + col;
+        let th = 2.0 * u.asin();
+        let want = from_y_up([th.sin(), 0.0, -th.cos()]);
+        for k in 0..3 {
+            assert!((dirs[3 * i + k] - want[k]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
     fn cube_texel_solid_angle_closed_form() {
         // one whole face is 4π/6
         assert!((cube_texel_solid_angle(-1.0, 1.0, -1.0, 1.0) - 4.0 * PI / 6.0).abs() < 1e-15);
@@ -456,6 +633,11 @@ mod tests {
         assert_eq!(Layout::detect(100, 100).unwrap(), Layout::Angular);
         assert_eq!(Layout::detect(300, 400).unwrap(), Layout::VerticalCross);
         assert_eq!(Layout::detect(400, 300).unwrap(), Layout::HorizontalCross);
+        assert_eq!(Layout::detect(600, 100).unwrap(), Layout::HorizontalStrip);
+        assert_eq!(Layout::detect(100, 600).unwrap(), Layout::VerticalStrip);
+        for l in Layout::ALL {
+            assert_eq!(Layout::from_name(l.name()), Some(l));
+        }
         assert!(Layout::detect(123, 77).unwrap_err().to_string().contains("123 × 77"));
     }
 }
