@@ -13,6 +13,9 @@ ylm.grid
 ylm.sht
     Fast transforms (analysis, synthesis, adjoint), projection, fitting, spectra; the main
     functions are re-exported here: ``ylm.analysis``, ``ylm.synthesis``, ``ylm.fit``, ...
+ylm.conventions
+    Coefficients in the conventions of pyshtools, healpy / ducc0, e3nn and sphericart, both
+    ways (``to_pyshtools``, ``from_healpy``, ...), and ``set_cs_phase``.
 ylm.rotation
     :class:`ylm.Rotation`: rotate SH coefficients of any degree (matrix, quaternion, ZYZ Euler).
 ylm.products
@@ -26,6 +29,10 @@ ylm.prt
     Ray casting and precomputed radiance transfer on triangle meshes: :class:`ylm.prt.Mesh`,
     :func:`ylm.prt.load_mesh`, :class:`ylm.prt.Bvh` (occlusion and closest-hit queries),
     :func:`ylm.prt.transfer` (unshadowed, shadowed, interreflected) and :func:`ylm.prt.shade`.
+ylm.envmap
+    Environment maps: :func:`ylm.envmap.read` (.hdr, .exr, .pfm, .png), texel directions
+    and exact solid angles (:func:`ylm.envmap.texels`) and the pixel-exact projection
+    :func:`ylm.envmap.project`.
 ylm.plot
     The lecture's pictures (matplotlib, imported on use).
 ylm.errors
@@ -34,7 +41,7 @@ ylm.errors
 Conventions are written in docs/CONVENTIONS.md.
 """
 
-from . import basis, errors, grid, kernels, lights, products, prt, rotation, sh, sht
+from . import basis, conventions, envmap, errors, grid, kernels, lights, products, prt, rotation, sh, sht
 from .kernels import convolve
 from .products import dot, gaunt, product, product_matrix, square
 from .rotation import Rotation
@@ -59,6 +66,7 @@ __all__ = [
     "sht",
     "rotation",
     "Rotation",
+    "conventions",
     "kernels",
     "lights",
     "products",
@@ -78,4 +86,5 @@ __all__ = [
     "truncation_error",
     "bands_needed",
     "prt",
+    "envmap",
     "errors", "YlmError", "__version__"]

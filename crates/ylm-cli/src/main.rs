@@ -3,6 +3,7 @@
 
 mod approx;
 mod coefficients;
+mod convert;
 #[allow(dead_code)] // a general chart module; its whole API is unit-tested
 mod chart;
 #[allow(dead_code)] // a general expression module; its whole API is unit-tested
@@ -135,6 +136,31 @@ enum Command {
         #[arg(long)]
         radians: bool,
         /// Output coefficients.json.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Convert SH coefficients between ylm's coefficients.json and the conventions of peer
+    /// libraries (pyshtools, healpy/ducc0, e3nn, sphericart) and engines (three.js, glTF,
+    /// Unity, Filament), losslessly; frames and quantities are converted exactly or refused
+    /// (docs/CONVENTIONS.md, "Peer conventions").
+    Convert {
+        /// Input file: coefficients.json, a .npy, sh_threejs.json, EXT_lights_image_based.json,
+        /// sh_unity.cs or sh.txt.
+        input: PathBuf,
+        /// Target format NAME[:OPTION]...: ylm[:cs|nocs][:z-up|y-up][:QUANTITY],
+        /// ylm-npy[...same], pyshtools[:4pi|ortho|schmidt|unnorm][:nocs|cs], healpy, ducc0,
+        /// e3nn[:integral|component|norm], sphericart, threejs, gltf, unity, filament; bare
+        /// arrays also take a QUANTITY (radiance, irradiance, exit_radiance).
+        #[arg(long)]
+        to: String,
+        /// Source format, as --to (default: from the extension and, for JSON, its keys; a
+        /// .npy needs it).
+        #[arg(long)]
+        from: Option<String>,
+        /// Drop bands above l = 2 for the l <= 2 engine formats instead of refusing.
+        #[arg(long)]
+        truncate: bool,
+        /// Output file (written atomically).
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -278,6 +304,7 @@ fn main() -> ExitCode {
             rotate::Spec { euler: euler.as_deref(), quaternion: quaternion.as_deref(), matrix: matrix.as_deref(), radians },
             &output,
         ),
+        Command::Convert { input, to, from, truncate, output } => convert::run(&input, &to, from.as_deref(), truncate, &output),
         Command::Prt { mesh, l_max, mode, bounces, rays, albedo, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
             &mesh,
             &prt::Options {

@@ -14,6 +14,7 @@
 //! ```
 
 pub mod basis;
+pub mod convention;
 pub mod convolution;
 pub mod envmap;
 pub mod error;

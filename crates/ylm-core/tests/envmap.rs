@@ -58,7 +58,13 @@ fn constant_map_projects_to_c00() {
             let px = vec![2.5f32; w * h * 3 * s * s];
             let c = project(&px, w * s, h * s, 3, layout, 4, true, NanPolicy::Error, T).unwrap();
             let want = 2.5 * (4.0 * std::f64::consts::PI).sqrt();
-            let tol = if layout == Layout::Angular { 1e-6 } else { 1e-12 };
+            // angular: the Jacobian's quadrature; mirror ball: closed-form disc areas
+            // summed over ~10⁵ texels (relative 1e-12)
+            let tol = match layout {
+                Layout::Angular => 1e-6,
+                Layout::MirrorBall => 1e-11,
+                _ => 1e-12,
+            };
             for ch in 0..3 {
                 assert!((c[ch] - want).abs() < tol, "{layout:?}: c00 = {} vs {want}", c[ch]);
             }

@@ -1,4 +1,5 @@
-//! NumPy `.npy` files: little-endian `f32` / `f64` arrays in C order.
+//! NumPy `.npy` files: little-endian `f32` / `f64` / `i64` / `complex128` arrays and strings
+//! in C order.
 //!
 //! # File layout (format version 1.0)
 //!
@@ -15,8 +16,9 @@
 //! aligned, as NumPy does). Version 2.0 is used only if the header would exceed
 //! 65535 bytes.
 //!
-//! The reader accepts versions 1.0, 2.0 and 3.0 with `descr` `'<f4'` or `'<f8'` and
-//! `fortran_order` `False`; anything else is [`IoError::Unsupported`].
+//! The reader accepts versions 1.0, 2.0 and 3.0 with `descr` `'<f4'`, `'<f8'`, `'<i8'`,
+//! `'<c16'` (complex128: real then imaginary `f64` per element, healpy / ducc0 `alm`) or
+//! `'<U{k}'` and `fortran_order` `False`; anything else is [`IoError::Unsupported`].
 //!
 //! # References
 //!
@@ -39,10 +41,12 @@ mod sealed {
     impl Sealed for f32 {}
     impl Sealed for f64 {}
     impl Sealed for i64 {}
+    impl Sealed for [f64; 2] {}
 }
 
-/// An element type that `.npy` files here can hold: `f32` (`'<f4'`), `f64` (`'<f8'`) or
-/// `i64` (`'<i8'`, NumPy's default integer).
+/// An element type that `.npy` files here can hold: `f32` (`'<f4'`), `f64` (`'<f8'`),
+/// `i64` (`'<i8'`, NumPy's default integer) or `[f64; 2]` (`'<c16'`, complex128 as
+/// `[re, im]`, NumPy's memory layout of `np.complex128`).
 pub trait Element: Copy + sealed::Sealed {
     /// The NumPy dtype descriptor, e.g. `"<f8"`.
     const DESCR: &'static str;
@@ -68,6 +72,21 @@ impl Element for i64 {
     const DESCR: &'static str = "<i8";
     fn put_le(self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+/// complex128: the real part, then the imaginary part, each a little-endian `f64`.
+///
+/// ```
+/// let z = [[1.0, -2.0], [0.5, 0.0]];
+/// let bytes = ylm_io::npy::encode(&[2], &z).unwrap();
+/// assert_eq!(ylm_io::npy::decode(&bytes).unwrap().data, ylm_io::npy::NpyData::C128(z.to_vec()));
+/// ```
+impl Element for [f64; 2] {
+    const DESCR: &'static str = "<c16";
+    fn put_le(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self[0].to_le_bytes());
+        out.extend_from_slice(&self[1].to_le_bytes());
     }
 }
 
@@ -101,6 +120,8 @@ pub enum NpyData {
     F64(Vec<f64>),
     /// `'<i8'`.
     I64(Vec<i64>),
+    /// `'<c16'`: complex128 as `[re, im]`.
+    C128(Vec<[f64; 2]>),
     /// `'<U{k}'`: fixed-width strings, trailing NULs removed.
     Str(Vec<String>),
 }
@@ -221,7 +242,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<NpyArray, IoError> {
 ///
 /// - [`IoError::BadMagic`]: no `\x93NUMPY` prefix.
 /// - [`IoError::Unsupported`]: a version other than 1.0, 2.0, 3.0; a dtype other than
-///   `'<f4'` / `'<f8'` (named); Fortran order.
+///   `'<f4'` / `'<f8'` / `'<i8'` / `'<c16'` / `'<U{k}'` (named); Fortran order.
 /// - [`IoError::InvalidHeader`]: a header dict that cannot be parsed or lacks a key.
 /// - [`IoError::Truncated`]: the header or the data is shorter than announced.
 /// - [`IoError::Corrupt`]: bytes left over after the data.
@@ -304,6 +325,15 @@ pub fn decode(bytes: &[u8]) -> Result<NpyArray, IoError> {
                         .take_while(|&c| c != 0)
                         .map(|c| char::from_u32(c).unwrap_or(char::REPLACEMENT_CHARACTER))
                         .collect()
+                })
+                .collect(),
+        )
+    } else if dict.descr == "<c16" {
+        NpyData::C128(
+            data.chunks_exact(16)
+                .map(|b| {
+                    let f = |k: usize| f64::from_le_bytes(b[k..k + 8].try_into().expect("8 bytes"));
+                    [f(0), f(8)]
                 })
                 .collect(),
         )
@@ -443,12 +473,13 @@ fn parse_header(text: &str) -> Result<HeaderDict, IoError> {
         (_, Some(k)) => 4 * k,
         ("<f4", _) => 4,
         ("<f8" | "<i8", _) => 8,
+        ("<c16", _) => 16,
         (other, _) => {
             return Err(IoError::Unsupported {
                 format: FORMAT,
                 what: format!(
                     "dtype '{other}'; expected '<f4', '<f8' (little-endian float32/float64), \
-                     '<i8' (int64) or '<U{{k}}' (a string)"
+                     '<i8' (int64), '<c16' (complex128) or '<U{{k}}' (a string)"
                 ),
             })
         }
@@ -535,5 +566,40 @@ impl Parser<'_> {
                 return self.eat(b')').then_some(PyValue::Tuple(t));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn complex128_header_and_round_trip() {
+        // numpy.save(f, np.zeros((2, 3), np.complex128)) writes this header
+        let z: Vec<[f64; 2]> = (0..6).map(|i| [i as f64 * 0.5, -(i as f64)]).collect();
+        let bytes = encode(&[2, 3], &z).unwrap();
+        let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+        assert_eq!(
+            std::str::from_utf8(&bytes[10..10 + hlen]).unwrap().trim_end(),
+            "{'descr': '<c16', 'fortran_order': False, 'shape': (2, 3), }"
+        );
+        assert_eq!((10 + hlen) % 64, 0);
+        assert_eq!(bytes.len(), 10 + hlen + 6 * 16);
+        assert_eq!(&bytes[10 + hlen + 16..10 + hlen + 24], &0.5f64.to_le_bytes());
+        assert_eq!(&bytes[10 + hlen + 24..10 + hlen + 32], &(-1.0f64).to_le_bytes());
+        let back = decode(&bytes).unwrap();
+        assert_eq!(back, NpyArray { shape: vec![2, 3], data: NpyData::C128(z) });
+    }
+
+    #[test]
+    fn complex128_truncated_and_other_complex_dtypes() {
+        let bytes = encode(&[2], &[[1.0, 2.0], [3.0, 4.0]]).unwrap();
+        let e = decode(&bytes[..bytes.len() - 8]).unwrap_err();
+        assert!(matches!(e, IoError::Truncated { .. }), "{e}");
+        let mut c8 = bytes.clone();
+        let at = c8.windows(5).position(|w| w == b"<c16'").unwrap();
+        c8[at..at + 5].copy_from_slice(b"<c8' ");
+        let e = decode(&c8).unwrap_err();
+        assert!(matches!(e, IoError::Unsupported { .. }) && e.to_string().contains("'<c16'"), "{e}");
     }
 }

@@ -7,6 +7,8 @@
 //! and `crates/ylm-render`.
 
 mod basis;
+mod convention;
+mod envmap;
 mod errors;
 mod product;
 mod prt;
@@ -21,10 +23,12 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     sh::register(m)?;
     basis::register(m)?;
+    convention::register(m)?;
     sht::register(m)?;
     rotation::register(m)?;
     product::register(m)?;
     prt::register(m)?;
+    envmap::register(m)?;
     Ok(())
 }
 

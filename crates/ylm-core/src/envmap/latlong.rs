@@ -25,6 +25,16 @@
 //!   odd m would carry a square-root singularity at the poles), so the rule converges
 //!   like $x^{2q}/(2q)!$ with $x = (L+1)\Delta\theta/2$; $q$ is the smallest that puts this
 //!   below $10^{-17}$ (4 nodes for a 1024-row map at L = 8).
+//! - **Kernels.** Rows of 2 to 4 channels (RGB, RGBA) with $4 \mid W$ take the *lane
+//!   kernel*: each pixel is read as one vector of four f64 lanes (its channels, then the
+//!   next pixel's first values, carried along unused: one vector load and conversion,
+//!   nothing de-interleaved), the pixels $j$, $W/2-1-j$,
+//!   $W/2+j$, $W-1-j$ are folded in registers, and the sums run in blocks of at most
+//!   [`MAX_BLOCK`] that read the same folded vector (one broadcast table entry and one fused
+//!   multiply-add per sum and column, accumulators in registers), [`COLS_PER_PASS`] columns
+//!   per pass so that the folded vectors stay in L1. Other rows (one channel, more than
+//!   four, or $4 \nmid W$) go channel-major: the row to f64 per channel, then fold and dot
+//!   products. Both sum in a fixed order and agree to rounding.
 //! - Rows are processed in fixed chunks of [`ROWS_PER_CHUNK`]; each chunk's partial sums are
 //!   added in chunk order, so results do not depend on the thread count. Nothing of the size
 //!   of the image is allocated: peak memory is the image itself plus O(L·W + L²·C) per thread.
@@ -35,6 +45,54 @@ use crate::parallel::Threads;
 use crate::quadrature::gauss_legendre;
 
 use super::NanPolicy;
+
+/// A pixel value type the projection reads: `f32` (what the image readers return) or `f64`.
+pub trait Pixel: Copy + Send + Sync + 'static {
+    /// The value in f64 (exact for both types).
+    fn to_f64(self) -> f64;
+}
+
+/// Pixel `i` (its first value at `p[i·C]`) as four f64 lanes, channels in lanes 0..C.
+/// Reads four values with one vector load and conversion where the slice allows it, so
+/// lanes C..4 then hold the next pixel's first values: they are carried along (every lane
+/// is independent) and never read back; at the end of the image they are 0.
+#[inline(always)]
+fn load_lanes<T: Pixel, const C: usize>(p: &[T], i: usize) -> [f64; 4] {
+    let k = i * C;
+    match p.get(k..k + 4) {
+        Some(v) => [v[0].to_f64(), v[1].to_f64(), v[2].to_f64(), v[3].to_f64()],
+        None => {
+            let mut out = [0.0; 4];
+            for l in 0..C {
+                out[l] = p[k + l].to_f64();
+            }
+            out
+        }
+    }
+}
+
+/// Non-zero top bit in some lane iff that lane is not finite (exponent field all ones):
+/// integer operations, so the check vectorises and costs two instructions per pixel.
+#[inline(always)]
+fn nonfinite_bits(v: [f64; 4]) -> [u64; 4] {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    const LSB: u64 = 0x0010_0000_0000_0000;
+    v.map(|x| (x.to_bits() & EXP).wrapping_add(LSB))
+}
+
+impl Pixel for f32 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Pixel for f64 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
 
 /// Rows per work item (fixed, so the summation order never depends on threads).
 pub const ROWS_PER_CHUNK: usize = 16;
@@ -79,7 +137,36 @@ struct PhiTables {
     folded: bool,
     cos: Vec<f64>,
     sin: Vec<f64>,
+    /// the same tables regrouped for the lane kernel (folded rows only)
+    blocks: Vec<SumBlock>,
 }
+
+/// Which folded vector a φ sum reads (see [`Chunk::run`]): A_m of even m reads e⁺, B_m of
+/// even m e⁻, A_m of odd m o⁻, B_m of odd m o⁺.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Fold {
+    EvenPlus = 0,
+    EvenMinus = 1,
+    OddPlus = 2,
+    OddMinus = 3,
+}
+
+/// Up to [`MAX_BLOCK`] φ sums that read the same folded vector, with their table stored
+/// column-major, `tab[j·N + k]` (the N factors of one column are adjacent, so the kernel
+/// broadcasts them from one cache line).
+struct SumBlock {
+    fold: Fold,
+    /// (m, sine?) of each sum
+    sums: Vec<(usize, bool)>,
+    tab: Vec<f64>,
+}
+
+/// Most sums per block: N accumulators of 4 lanes stay in registers (AVX2 has 16).
+const MAX_BLOCK: usize = 8;
+
+/// Folded columns per pass of the lane kernel: the four folded vectors of one pass (4 × 32 B
+/// per column) stay in L1 while every block reads them.
+const COLS_PER_PASS: usize = 128;
 
 impl PhiTables {
     fn new(width: usize, l_max: usize) -> Self {
@@ -95,9 +182,102 @@ impl PhiTables {
                 sin[m * len + j] = s;
             }
         }
-        PhiTables { len, folded, cos, sin }
+        let mut blocks = Vec::new();
+        if folded {
+            for (fold, sine, first) in [(Fold::EvenPlus, false, 0), (Fold::EvenMinus, true, 2), (Fold::OddMinus, false, 1), (Fold::OddPlus, true, 1)] {
+                let ms: Vec<usize> = (first..=l_max).step_by(2).collect();
+                for group in ms.chunks(MAX_BLOCK) {
+                    let table = if sine { &sin } else { &cos };
+                    let n = group.len();
+                    let mut tab = vec![0.0; n * len];
+                    for j in 0..len {
+                        for (k, &m) in group.iter().enumerate() {
+                            tab[j * n + k] = table[m * len + j];
+                        }
+                    }
+                    blocks.push(SumBlock { fold, sums: group.iter().map(|&m| (m, sine)).collect(), tab });
+                }
+            }
+        }
+        PhiTables { len, folded, cos, sin, blocks }
     }
 }
+
+/// `acc[k] += Σ_j tab[j·N + k] · fold[j]` for one block: N lane accumulators in registers,
+/// one broadcast and one fused multiply-add per sum and column, columns in order.
+#[inline(always)]
+fn block_sums<const N: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    let mut a = [[0.0f64; 4]; N];
+    a.copy_from_slice(&acc[..N]);
+    for (f, t) in fold.iter().zip(tab.chunks_exact(N)) {
+        for k in 0..N {
+            for l in 0..4 {
+                a[k][l] = t[k].mul_add(f[l], a[k][l]);
+            }
+        }
+    }
+    acc[..N].copy_from_slice(&a);
+}
+
+/// [`block_sums`] for a run-time N (1..=[`MAX_BLOCK`]).
+#[inline(always)]
+fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    match n {
+        1 => block_sums::<1>(fold, tab, acc),
+        2 => block_sums::<2>(fold, tab, acc),
+        3 => block_sums::<3>(fold, tab, acc),
+        4 => block_sums::<4>(fold, tab, acc),
+        5 => block_sums::<5>(fold, tab, acc),
+        6 => block_sums::<6>(fold, tab, acc),
+        7 => block_sums::<7>(fold, tab, acc),
+        _ => block_sums::<8>(fold, tab, acc),
+    }
+}
+
+/// The folded vectors of columns `cols` of one row (`row` starts at the row's first value
+/// and may run on to the end of the image), pixels as four f64 lanes; returns whether a
+/// pixel was not finite. With `zero_bad`, non-finite values are read as 0.
+#[inline(always)]
+fn fold_lanes<T: Pixel, const C: usize>(
+    row: &[T],
+    width: usize,
+    cols: std::ops::Range<usize>,
+    out: &mut [Vec<[f64; 4]>; 4],
+    zero_bad: bool,
+) -> bool {
+    let half = width / 2;
+    let mut flags = [0u64; 4];
+    let [ep, em, op, om] = out;
+    let n = cols.len();
+    let (ep, em, op, om) = (&mut ep[..n], &mut em[..n], &mut op[..n], &mut om[..n]);
+    for (i, j) in cols.enumerate() {
+        let mut p = [load_lanes::<T, C>(row, j), load_lanes::<T, C>(row, half - 1 - j), load_lanes::<T, C>(row, half + j), load_lanes::<T, C>(row, width - 1 - j)];
+        if zero_bad {
+            for v in p.iter_mut().flatten() {
+                if !v.is_finite() {
+                    *v = 0.0;
+                }
+            }
+        }
+        for v in &p {
+            let b = nonfinite_bits(*v);
+            for l in 0..4 {
+                flags[l] |= b[l];
+            }
+        }
+        let [p0, p1, p2, p3] = p;
+        for l in 0..4 {
+            let (s0, d0) = (p0[l] + p2[l], p0[l] - p2[l]);
+            let (s1, d1) = (p1[l] + p3[l], p1[l] - p3[l]);
+            ep[i][l] = s0 + s1;
+            em[i][l] = s0 - s1;
+            op[i][l] = d0 + d1;
+            om[i][l] = d0 - d1;
+        }
+    }
+    flags[..C].iter().any(|f| f >> 63 != 0)
+}
+
 
 /// Dot product in a fixed order (four lanes, then (l0 + l2) + (l1 + l3), then the tail).
 #[inline(always)]
@@ -119,8 +299,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// One chunk of rows → its partial coefficients (n, C).
-struct Chunk<'a> {
-    pixels: &'a [f32],
+struct Chunk<'a, T: Pixel> {
+    pixels: &'a [T],
     width: usize,
     height: usize,
     channels: usize,
@@ -133,7 +313,7 @@ struct Chunk<'a> {
     gl: &'a (Vec<f64>, Vec<f64>),
 }
 
-impl pulp::WithSimd for Chunk<'_> {
+impl<T: Pixel> pulp::WithSimd for Chunk<'_, T> {
     type Output = Result<Vec<f64>>;
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Result<Vec<f64>> {
@@ -141,7 +321,7 @@ impl pulp::WithSimd for Chunk<'_> {
     }
 }
 
-impl Chunk<'_> {
+impl<T: Pixel> Chunk<'_, T> {
     #[inline(always)]
     fn run(self) -> Result<Vec<f64>> {
         let Chunk { pixels, width, height, channels: c, l_max, cs_phase, nan, rows, phi, gl } = self;
@@ -180,59 +360,64 @@ impl Chunk<'_> {
             }
             col_start += width_m;
         }
-        // φ: each row to f64, channel-major (one tight pass that also finds bad pixels), then
-        // fold each channel and take the sums A_m, B_m
+        // φ: fold each row and take the sums A_m, B_m
         let len = phi.len;
-        let mut vals = vec![0.0; width * c];
-        let mut fold = vec![0.0; 4 * len];
+        // the lane kernel: folded rows of 2 to 4 channels, each pixel one vector of four f64
+        // lanes (its channels first), so nothing is de-interleaved; otherwise the
+        // channel-major path (`phi_sums`)
+        let lanes = phi.folded && (2..=4).contains(&c);
+        let mut vals = vec![0.0; if lanes { 0 } else { width * c }];
+        let mut fold = vec![0.0; if lanes { 0 } else { 4 * len }];
         let mut a_m = vec![0.0; nl * c];
         let mut b_m = vec![0.0; nl * c];
         let sqrt2 = std::f64::consts::SQRT_2;
+        let mut folds: [Vec<[f64; 4]>; 4] = std::array::from_fn(|_| if lanes { vec![[0.0; 4]; COLS_PER_PASS.min(len)] } else { Vec::new() });
+        let n_sums: usize = phi.blocks.iter().map(|b| b.sums.len()).sum();
+        let mut acc = vec![[0.0f64; 4]; if lanes { n_sums } else { 0 }];
         for (ri, r) in rows.clone().enumerate() {
-            let row = &pixels[r * width * c..(r + 1) * width * c];
-            let mut bad = false;
-            for (j, px) in row.chunks_exact(c).enumerate() {
-                for (ch, &v) in px.iter().enumerate() {
-                    let x = v as f64;
-                    let ok = x.is_finite();
-                    bad |= !ok;
-                    vals[ch * width + j] = if ok { x } else { 0.0 };
+            if lanes {
+                let row = &pixels[r * width * c..];
+                acc.fill([0.0; 4]);
+                let mut j0 = 0;
+                while j0 < len {
+                    let j1 = (j0 + COLS_PER_PASS).min(len);
+                    // (a match, not a closure: everything stays inlined in the SIMD entry point)
+                    let bad = match c {
+                        2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, false),
+                        3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, false),
+                        _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, false),
+                    };
+                    if bad {
+                        if nan == NanPolicy::Error {
+                            return Err(first_bad(pixels, width * c, c, rows.clone()));
+                        }
+                        match c {
+                            2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, true),
+                            3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, true),
+                            _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, true),
+                        };
+                    }
+                    let mut k0 = 0;
+                    for b in &phi.blocks {
+                        let nb = b.sums.len();
+                        let f = &folds[b.fold as usize][..j1 - j0];
+                        block_sums_dyn(nb, f, &b.tab[j0 * nb..j1 * nb], &mut acc[k0..k0 + nb]);
+                        k0 += nb;
+                    }
+                    j0 = j1;
                 }
-            }
-            if bad && nan == NanPolicy::Error {
-                return Err(first_bad(pixels, width * c, c, rows.clone()));
-            }
-            for ch in 0..c {
-                let v = &vals[ch * width..(ch + 1) * width];
-                if phi.folded {
-                    // s_j = v_j + v_{j+W/2}, d_j = v_j − v_{j+W/2} (j < W/2); then with
-                    // j' = W/2 − 1 − j: e± = s_j ± s_j', o± = d_j ± d_j' (j < W/4)
-                    let half = width / 2;
-                    let (lo, hi) = v.split_at(half);
-                    let (ep, rest) = fold.split_at_mut(len);
-                    let (em, rest) = rest.split_at_mut(len);
-                    let (op, om) = rest.split_at_mut(len);
-                    for j in 0..len {
-                        let jr = half - 1 - j;
-                        let (s0, d0) = (lo[j] + hi[j], lo[j] - hi[j]);
-                        let (s1, d1) = (lo[jr] + hi[jr], lo[jr] - hi[jr]);
-                        ep[j] = s0 + s1;
-                        em[j] = s0 - s1;
-                        op[j] = d0 + d1;
-                        om[j] = d0 - d1;
+                a_m.fill(0.0);
+                b_m.fill(0.0);
+                let mut k0 = 0;
+                for b in &phi.blocks {
+                    for (k, &(m, sine)) in b.sums.iter().enumerate() {
+                        let dst = if sine { &mut b_m } else { &mut a_m };
+                        dst[m * c..(m + 1) * c].copy_from_slice(&acc[k0 + k][..c]);
                     }
-                    for m in 0..=l_max {
-                        let (cs, sn) = (&phi.cos[m * len..(m + 1) * len], &phi.sin[m * len..(m + 1) * len]);
-                        let (x, y) = if m % 2 == 0 { (ep as &[f64], em as &[f64]) } else { (om as &[f64], op as &[f64]) };
-                        a_m[m * c + ch] = dot(x, cs);
-                        b_m[m * c + ch] = dot(y, sn);
-                    }
-                } else {
-                    for m in 0..=l_max {
-                        a_m[m * c + ch] = dot(v, &phi.cos[m * len..(m + 1) * len]);
-                        b_m[m * c + ch] = dot(v, &phi.sin[m * len..(m + 1) * len]);
-                    }
+                    k0 += b.sums.len();
                 }
+            } else {
+                Self::phi_sums(pixels, r, width, c, l_max, nan, phi, &rows, &mut vals, &mut fold, &mut a_m, &mut b_m)?;
             }
             // combine: c_{l,±m} += (−1)^m √2 Λ_lm Δφ sinc_m {A_m, B_m}
             let lam = &lambda[ri * tri..(ri + 1) * tri];
@@ -263,12 +448,95 @@ impl Chunk<'_> {
         }
         Ok(out)
     }
+
+    /// The φ sums A_m, B_m of row `r` for any channel count: the row to f64 channel-major
+    /// (one pass that also finds bad pixels), then per channel the fold and the dot products.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn phi_sums(
+        pixels: &[T],
+        r: usize,
+        width: usize,
+        c: usize,
+        l_max: usize,
+        nan: NanPolicy,
+        phi: &PhiTables,
+        rows: &std::ops::Range<usize>,
+        vals: &mut [f64],
+        fold: &mut [f64],
+        a_m: &mut [f64],
+        b_m: &mut [f64],
+    ) -> Result<()> {
+        let len = phi.len;
+        let row = &pixels[r * width * c..(r + 1) * width * c];
+        let mut bad = false;
+        for (j, px) in row.chunks_exact(c).enumerate() {
+            for (ch, &v) in px.iter().enumerate() {
+                let x = v.to_f64();
+                let ok = x.is_finite();
+                bad |= !ok;
+                vals[ch * width + j] = if ok { x } else { 0.0 };
+            }
+        }
+        if bad && nan == NanPolicy::Error {
+            return Err(first_bad(pixels, width * c, c, rows.clone()));
+        }
+        for ch in 0..c {
+            let v = &vals[ch * width..(ch + 1) * width];
+            if phi.folded {
+                // s_j = v_j + v_{j+W/2}, d_j = v_j − v_{j+W/2} (j < W/2); then with
+                // j' = W/2 − 1 − j: e± = s_j ± s_j', o± = d_j ± d_j' (j < W/4)
+                let half = width / 2;
+                let (lo, hi) = v.split_at(half);
+                let (ep, rest) = fold.split_at_mut(len);
+                let (em, rest) = rest.split_at_mut(len);
+                let (op, om) = rest.split_at_mut(len);
+                for j in 0..len {
+                    let jr = half - 1 - j;
+                    let (s0, d0) = (lo[j] + hi[j], lo[j] - hi[j]);
+                    let (s1, d1) = (lo[jr] + hi[jr], lo[jr] - hi[jr]);
+                    ep[j] = s0 + s1;
+                    em[j] = s0 - s1;
+                    op[j] = d0 + d1;
+                    om[j] = d0 - d1;
+                }
+                for m in 0..=l_max {
+                    let (cs, sn) = (&phi.cos[m * len..(m + 1) * len], &phi.sin[m * len..(m + 1) * len]);
+                    let (x, y) = if m % 2 == 0 { (ep as &[f64], em as &[f64]) } else { (om as &[f64], op as &[f64]) };
+                    a_m[m * c + ch] = dot(x, cs);
+                    b_m[m * c + ch] = dot(y, sn);
+                }
+            } else {
+                for m in 0..=l_max {
+                    a_m[m * c + ch] = dot(v, &phi.cos[m * len..(m + 1) * len]);
+                    b_m[m * c + ch] = dot(v, &phi.sin[m * len..(m + 1) * len]);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Run `job` in pulp's AVX2 + FMA entry point where the CPU has it (else pulp's best).
+///
+/// `job` goes to `V3::vectorize` as a [`pulp::WithSimd`] value, not inside a closure: every
+/// step from pulp's `#[target_feature]` function down to the kernels is `#[inline(always)]`,
+/// so the kernels are compiled with FMA. (A closure is an ordinary function that LLVM may
+/// decline to inline when it is large; measured here, the whole chunk then ran without
+/// target features and every `mul_add` became a call to `fma`: 3–6× slower.)
+fn dispatch<J: pulp::WithSimd>(job: J) -> J::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        // the trait method (V3's inherent `vectorize` takes a closure)
+        return <pulp::x86::V3 as pulp::Simd>::vectorize(v3, job);
+    }
+    pulp::Arch::new().dispatch(job)
 }
 
 /// The error naming the first non-finite pixel (row-major) of `rows`.
-fn first_bad(pixels: &[f32], row_len: usize, c: usize, rows: std::ops::Range<usize>) -> CoreError {
+fn first_bad<T: Pixel>(pixels: &[T], row_len: usize, c: usize, rows: std::ops::Range<usize>) -> CoreError {
     let start = rows.start * row_len;
-    let k = pixels[start..rows.end * row_len].iter().position(|v| !v.is_finite()).unwrap_or(0);
+    let k = pixels[start..rows.end * row_len].iter().position(|v| !v.to_f64().is_finite()).unwrap_or(0);
     CoreError::NonFinite { what: "pixel (row-major index)", row: (start + k) / c }
 }
 
@@ -284,8 +552,8 @@ fn first_bad(pixels: &[f32], row_len: usize, c: usize, rows: std::ops::Range<usi
 /// under [`NanPolicy::Error`] is [`CoreError::NonFinite`] naming the first bad pixel (the
 /// first in row order within the first chunk that has one).
 #[allow(clippy::too_many_arguments)]
-pub fn project_latlong(
-    pixels: &[f32],
+pub fn project_latlong<T: Pixel>(
+    pixels: &[T],
     width: usize,
     height: usize,
     channels: usize,
@@ -308,9 +576,7 @@ pub fn project_latlong(
     let gl = gauss_legendre(q);
     let chunks: Vec<std::ops::Range<usize>> =
         (0..height).step_by(ROWS_PER_CHUNK).map(|s| s..(s + ROWS_PER_CHUNK).min(height)).collect();
-    let job = |rows: std::ops::Range<usize>| {
-        crate::sh::dispatch_v3(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &phi, gl: &gl })
-    };
+    let job = |rows: std::ops::Range<usize>| dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &phi, gl: &gl });
     let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || chunks.len() == 1 {
         chunks.into_iter().map(job).collect()
     } else {
@@ -324,4 +590,66 @@ pub fn project_latlong(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pixels(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn run<T: Pixel>(px: &[T], w: usize, h: usize, c: usize, l_max: usize, nan: NanPolicy, t: usize) -> Result<Vec<f64>> {
+        project_latlong(px, w, h, c, l_max, true, nan, Threads::Count(t))
+    }
+
+    #[test]
+    fn lane_kernel_matches_the_channel_major_path() {
+        // every channel of a C-channel map (lane kernel) against that channel alone (the
+        // channel-major path), including widths whose last pass is one column
+        for (w, h, c, l_max) in [(64, 32, 3, 8), (16, 8, 2, 5), (40, 20, 4, 12), (8, 4, 3, 3), (4, 2, 3, 2), (1028, 7, 3, 17), (2 * 260, 260, 3, 0)] {
+            let px = pixels(w * h * c, (w * c) as u64);
+            let all = run(&px, w, h, c, l_max, NanPolicy::Error, 1).unwrap();
+            let n = (l_max + 1) * (l_max + 1);
+            for ch in 0..c {
+                let one: Vec<f32> = px.iter().skip(ch).step_by(c).copied().collect();
+                let want = run(&one, w, h, 1, l_max, NanPolicy::Error, 1).unwrap();
+                let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for i in 0..n {
+                    assert!((all[i * c + ch] - want[i]).abs() <= 1e-14 * scale, "{w}x{h}x{c} l_max {l_max}: coefficient {i}, channel {ch}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bits_do_not_depend_on_threads_or_the_pixel_type() {
+        let (w, h, c) = (128, 64, 3);
+        let px = pixels(w * h * c, 9);
+        let one = run(&px, w, h, c, 8, NanPolicy::Error, 1).unwrap();
+        assert_eq!(one, run(&px, w, h, c, 8, NanPolicy::Error, 3).unwrap());
+        let px64: Vec<f64> = px.iter().map(|&v| v as f64).collect();
+        assert_eq!(one, run(&px64, w, h, c, 8, NanPolicy::Error, 2).unwrap());
+    }
+
+    #[test]
+    fn non_finite_pixels_in_the_lane_kernel() {
+        let (w, h, c) = (32, 16, 3);
+        for (k, bad) in [(0usize, f32::NAN), (3 * (5 * w + 17) + 2, f32::INFINITY), (w * h * c - 1, f32::NEG_INFINITY)] {
+            let mut px = pixels(w * h * c, 4);
+            px[k] = bad;
+            let e = run(&px, w, h, c, 4, NanPolicy::Error, 2).unwrap_err().to_string();
+            assert!(e.contains(&format!("row {}", k / c)), "{e}");
+            let zeroed = run(&px, w, h, c, 4, NanPolicy::Zero, 2).unwrap();
+            px[k] = 0.0;
+            assert_eq!(zeroed, run(&px, w, h, c, 4, NanPolicy::Error, 2).unwrap());
+        }
+    }
 }

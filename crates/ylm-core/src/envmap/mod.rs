@@ -260,9 +260,130 @@ fn cross_direction(layout: Layout, cx: usize, cy: usize, s: f64, t: f64) -> Opti
     })
 }
 
+/// Where each texel of a layout looks and how much solid angle it holds, one texel at a
+/// time (so a projection can stream over the image without a per-texel table).
+pub struct TexelMap {
+    layout: Layout,
+    width: usize,
+    height: usize,
+    /// cube face size (crosses, strips)
+    face: usize,
+    /// 8-point Gauss–Legendre rule (angular map Jacobian)
+    gl: (Vec<f64>, Vec<f64>),
+}
+
+impl TexelMap {
+    /// The map of a `width` × `height` image in `layout`.
+    ///
+    /// # Errors
+    /// As [`Layout::check`].
+    pub fn new(layout: Layout, width: usize, height: usize) -> Result<TexelMap> {
+        let face = layout.check(width, height)?;
+        width.checked_mul(height).ok_or_else(|| CoreError::OutputTooLarge { what: "texels", elements: width as u128 * height as u128 })?;
+        Ok(TexelMap { layout, width, height, face, gl: crate::quadrature::gauss_legendre(8) })
+    }
+
+    /// Unit direction (ylm frame) and exact solid angle of the texel at (row, col); texels
+    /// that belong to no direction (outside a disc, empty cross cells) weigh 0 and look
+    /// along +z.
+    pub fn at(&self, row: usize, col: usize) -> ([f64; 3], f64) {
+        let unit = |d: [f64; 3]| {
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            [d[0] / r, d[1] / r, d[2] / r]
+        };
+        let (width, height) = (self.width, self.height);
+        match self.layout {
+            Layout::LatLong => {
+                let (h, w) = (height as f64, width as f64);
+                // the band integral cos θ_r − cos θ_{r+1} = 2 sin θ_c sin(π/2H), as RingGrid::equirect
+                let (st, ct) = (PI * (row as f64 + 0.5) / h).sin_cos();
+                let (sp, cp) = (2.0 * PI * (col as f64 + 0.5) / w).sin_cos();
+                ([st * cp, st * sp, ct], 2.0 * st * (PI / (2.0 * h)).sin() * (2.0 * PI / w))
+            }
+            Layout::Angular => {
+                let (gx, gw) = (&self.gl.0, &self.gl.1);
+                let h = 2.0 / width as f64;
+                let (u0, v0) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
+                let (uc, vc) = (u0 + 0.5 * h, v0 - 0.5 * h);
+                let r = uc.hypot(vc);
+                let d = if r > 1e-300 {
+                    let (s, c) = (PI * r.min(1.0)).sin_cos();
+                    [s * uc / r, s * vc / r, -c]
+                } else {
+                    [0.0, 0.0, -1.0]
+                };
+                // ∫∫ π sin(πr)/r over the texel ∩ disc: 8×8 Gauss–Legendre, on 16×16
+                // sub-cells for texels the rim crosses (the integrand has a kink there)
+                let corners = [(u0, v0), (u0 + h, v0), (u0, v0 - h), (u0 + h, v0 - h)].map(|(a, b)| a.hypot(b));
+                let straddles = corners.iter().any(|&c| c > 1.0) && corners.iter().any(|&c| c < 1.0);
+                let sub = if straddles { 16 } else { 1 };
+                let hs = h / sub as f64;
+                let mut acc = 0.0;
+                for sy in 0..sub {
+                    for sx in 0..sub {
+                        let (cu, cv) = (u0 + (sx as f64 + 0.5) * hs, v0 - (sy as f64 + 0.5) * hs);
+                        for (a, wa) in gx.iter().zip(gw) {
+                            for (b, wb) in gx.iter().zip(gw) {
+                                let rr = (cu + 0.5 * hs * a).hypot(cv + 0.5 * hs * b);
+                                if rr <= 1.0 {
+                                    let j = if rr > 1e-300 { PI * (PI * rr).sin() / rr } else { PI * PI };
+                                    acc += wa * wb * j * 0.25 * hs * hs;
+                                }
+                            }
+                        }
+                    }
+                }
+                if acc == 0.0 {
+                    return ([0.0, 0.0, 1.0], 0.0);
+                }
+                (from_y_up(d), acc)
+            }
+            Layout::MirrorBall => {
+                let h = 2.0 / width as f64;
+                let (u0, v1) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
+                let (uc, vc) = (u0 + 0.5 * h, v1 - 0.5 * h);
+                let w = 4.0 * disc_rect_area(u0, u0 + h, v1 - h, v1);
+                if w == 0.0 {
+                    return ([0.0, 0.0, 1.0], 0.0);
+                }
+                let r = uc.hypot(vc);
+                let d = if r <= 1e-300 {
+                    [0.0, 0.0, -1.0]
+                } else if r <= 1.0 {
+                    let (s, c) = (2.0 * r.asin()).sin_cos();
+                    [s * uc / r, s * vc / r, -c]
+                } else {
+                    // a rim texel whose centre lies outside the disc: the rim direction
+                    [0.0, 0.0, 1.0]
+                };
+                (from_y_up(d), w)
+            }
+            Layout::HorizontalStrip | Layout::VerticalStrip => {
+                let face = self.face;
+                let h = 2.0 / face as f64;
+                let (x, y) = (col % face, row % face);
+                let f = Face::ALL[if self.layout == Layout::HorizontalStrip { col / face } else { row / face }];
+                let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
+                let d = strip_face_direction(f, s0 + 0.5 * h, t0 + 0.5 * h);
+                (from_y_up(unit(d)), cube_texel_solid_angle(s0, s0 + h, t0, t0 + h))
+            }
+            Layout::VerticalCross | Layout::HorizontalCross => {
+                let face = self.face;
+                let h = 2.0 / face as f64;
+                let (x, y) = (col % face, row % face);
+                let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
+                match cross_direction(self.layout, col / face, row / face, s0 + 0.5 * h, t0 + 0.5 * h) {
+                    Some(d) => (from_y_up(unit(d)), cube_texel_solid_angle(s0, s0 + h, t0, t0 + h)),
+                    None => ([0.0, 0.0, 1.0], 0.0),
+                }
+            }
+        }
+    }
+}
+
 /// Direction (ylm frame, unit) and exact solid angle of every texel, row-major from the
 /// top; texels that belong to no direction (outside the angular disc, empty cross cells)
-/// get weight 0 and direction +z.
+/// get weight 0 and direction +z ([`TexelMap::at`], all at once).
 ///
 /// # Shapes
 /// Returns (directions (H·W·3,), weights (H·W,)).
@@ -270,117 +391,16 @@ fn cross_direction(layout: Layout, cx: usize, cy: usize, s: f64, t: f64) -> Opti
 /// # Errors
 /// As [`Layout::check`].
 pub fn texels(layout: Layout, width: usize, height: usize) -> Result<(Vec<f64>, Vec<f64>)> {
-    let face = layout.check(width, height)?;
-    let n = width.checked_mul(height).ok_or_else(|| CoreError::OutputTooLarge { what: "texels", elements: width as u128 * height as u128 })?;
+    let map = TexelMap::new(layout, width, height)?;
+    let n = width * height;
     let mut dirs = vec![0.0; 3 * n];
     let mut w = vec![0.0; n];
-    let unit = |d: [f64; 3]| {
-        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        [d[0] / r, d[1] / r, d[2] / r]
-    };
-    match layout {
-        Layout::LatLong => {
-            let grid = RingGrid::equirect(height, width)?;
-            let d = grid.directions();
-            dirs.copy_from_slice(&d);
-            for r in 0..height {
-                let wr = grid.weights[r];
-                w[r * width..(r + 1) * width].fill(wr);
-            }
-        }
-        Layout::Angular => {
-            let (gx, gw) = crate::quadrature::gauss_legendre(8);
-            let h = 2.0 / width as f64;
-            for row in 0..height {
-                for col in 0..width {
-                    let (u0, v0) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
-                    let (uc, vc) = (u0 + 0.5 * h, v0 - 0.5 * h);
-                    let i = row * width + col;
-                    let r = uc.hypot(vc);
-                    let d = if r > 1e-300 {
-                        let (s, c) = (PI * r.min(1.0)).sin_cos();
-                        [s * uc / r, s * vc / r, -c]
-                    } else {
-                        [0.0, 0.0, -1.0]
-                    };
-                    let d = from_y_up(d);
-                    // ∫∫ π sin(πr)/r over the texel ∩ disc: 8×8 Gauss–Legendre, on 16×16
-                    // sub-cells for texels the rim crosses (the integrand has a kink there)
-                    let corners = [(u0, v0), (u0 + h, v0), (u0, v0 - h), (u0 + h, v0 - h)].map(|(a, b)| a.hypot(b));
-                    let straddles = corners.iter().any(|&c| c > 1.0) && corners.iter().any(|&c| c < 1.0);
-                    let sub = if straddles { 16 } else { 1 };
-                    let hs = h / sub as f64;
-                    let mut acc = 0.0;
-                    for sy in 0..sub {
-                        for sx in 0..sub {
-                            let (cu, cv) = (u0 + (sx as f64 + 0.5) * hs, v0 - (sy as f64 + 0.5) * hs);
-                            for (a, wa) in gx.iter().zip(&gw) {
-                                for (b, wb) in gx.iter().zip(&gw) {
-                                    let rr = (cu + 0.5 * hs * a).hypot(cv + 0.5 * hs * b);
-                                    if rr <= 1.0 {
-                                        let j = if rr > 1e-300 { PI * (PI * rr).sin() / rr } else { PI * PI };
-                                        acc += wa * wb * j * 0.25 * hs * hs;
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    w[i] = acc;
-                    dirs[3 * i..3 * i + 3].copy_from_slice(&d);
-                }
-            }
-        }
-        Layout::MirrorBall => {
-            let h = 2.0 / width as f64;
-            for row in 0..height {
-                for col in 0..width {
-                    let i = row * width + col;
-                    let (u0, v1) = (-1.0 + col as f64 * h, 1.0 - row as f64 * h); // top-left corner
-                    let (uc, vc) = (u0 + 0.5 * h, v1 - 0.5 * h);
-                    w[i] = 4.0 * disc_rect_area(u0, u0 + h, v1 - h, v1);
-                    let r = uc.hypot(vc);
-                    let d = if r <= 1e-300 {
-                        [0.0, 0.0, -1.0]
-                    } else if r <= 1.0 {
-                        let (s, c) = (2.0 * r.asin()).sin_cos();
-                        [s * uc / r, s * vc / r, -c]
-                    } else {
-                        // a rim texel whose centre lies outside the disc: the rim direction
-                        [0.0, 0.0, 1.0]
-                    };
-                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(d));
-                }
-            }
-        }
-        Layout::HorizontalStrip | Layout::VerticalStrip => {
-            let h = 2.0 / face as f64;
-            for row in 0..height {
-                for col in 0..width {
-                    let i = row * width + col;
-                    let (x, y) = (col % face, row % face);
-                    let f = Face::ALL[if layout == Layout::HorizontalStrip { col / face } else { row / face }];
-                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
-                    let d = strip_face_direction(f, s0 + 0.5 * h, t0 + 0.5 * h);
-                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(unit(d)));
-                    w[i] = cube_texel_solid_angle(s0, s0 + h, t0, t0 + h);
-                }
-            }
-        }
-        Layout::VerticalCross | Layout::HorizontalCross => {
-            let h = 2.0 / face as f64;
-            for row in 0..height {
-                for col in 0..width {
-                    let i = row * width + col;
-                    let (x, y) = (col % face, row % face);
-                    let (s0, t0) = (-1.0 + x as f64 * h, -1.0 + y as f64 * h);
-                    let Some(d) = cross_direction(layout, col / face, row / face, s0 + 0.5 * h, t0 + 0.5 * h) else {
-                        dirs[3 * i + 2] = 1.0;
-                        continue;
-                    };
-                    dirs[3 * i..3 * i + 3].copy_from_slice(&from_y_up(unit(d)));
-                    w[i] = cube_texel_solid_angle(s0, s0 + h, t0, t0 + h);
-                }
-            }
+    for row in 0..height {
+        for col in 0..width {
+            let i = row * width + col;
+            let (d, wt) = map.at(row, col);
+            dirs[3 * i..3 * i + 3].copy_from_slice(&d);
+            w[i] = wt;
         }
     }
     Ok((dirs, w))
@@ -403,7 +423,10 @@ pub enum NanPolicy {
 /// ([`latlong::project_latlong`]: the integral of $y_l^m$ over every cell, streaming,
 /// separable, O(L·H·W + L²·H)); above that by the ring transform ([`ShtPlan::analysis`] on
 /// [`RingGrid::equirect`]) with the φ integral made exact. The other layouts are a direct
-/// sum at texel centres with exact texel solid angles, O(L²·H·W), in bounded chunks.
+/// sum at texel centres with exact texel solid angles, O(L²·H·W), streaming: each work
+/// item of 32 768 texels computes its own directions and weights ([`TexelMap`]) and a
+/// partial sum, added in item order (the same bits for any thread count; memory beyond
+/// the image is O(L²·(1024 + C)) per thread).
 ///
 /// # Shapes
 /// `pixels`: (H, W, C) row-major from the top, f32 linear radiance; returns (n, C) f64,
@@ -466,40 +489,62 @@ pub fn project(
         }
         return Ok(out);
     }
-    let (dirs, w) = texels(layout, width, height)?;
+    // direct sum at texel centres, streaming: fixed chunks of TEXELS_PER_CHUNK texels, each
+    // computing its own directions and weights and its partial (n, C) sum; the partial sums
+    // are added in chunk order, so the bits do not depend on the thread count, and nothing
+    // of the image's size is allocated
+    let map = TexelMap::new(layout, width, height)?;
     let eval = ShEval::<f64>::new(l_max, cs_phase, false)?;
-    let mut out = vec![0.0; n * channels];
-    const CHUNK: usize = 1024;
-    let mut y = vec![0.0; CHUNK * n];
-    let mut idx: Vec<usize> = Vec::with_capacity(CHUNK);
-    let mut sel: Vec<f64> = Vec::with_capacity(3 * CHUNK);
-    let mut start = 0;
-    while start < n_pix {
-        let end = (start + CHUNK).min(n_pix);
-        idx.clear();
-        sel.clear();
-        for i in start..end {
-            if w[i] > 0.0 {
-                idx.push(i);
-                sel.extend_from_slice(&dirs[3 * i..3 * i + 3]);
+    const TEXELS_PER_BLOCK: usize = 1024;
+    const BLOCKS_PER_JOB: usize = 32;
+    let job = |first: usize| -> Result<Vec<f64>> {
+        let mut part = vec![0.0; n * channels];
+        let mut idx: Vec<(usize, f64)> = Vec::with_capacity(TEXELS_PER_BLOCK);
+        let mut sel: Vec<f64> = Vec::with_capacity(3 * TEXELS_PER_BLOCK);
+        let mut y = vec![0.0; TEXELS_PER_BLOCK * n];
+        let last = (first + TEXELS_PER_BLOCK * BLOCKS_PER_JOB).min(n_pix);
+        for start in (first..last).step_by(TEXELS_PER_BLOCK) {
+            let end = (start + TEXELS_PER_BLOCK).min(last);
+            idx.clear();
+            sel.clear();
+            for i in start..end {
+                let (d, wt) = map.at(i / width, i % width);
+                if wt > 0.0 {
+                    idx.push((i, wt));
+                    sel.extend_from_slice(&d);
+                }
             }
-        }
-        let k = idx.len();
-        if k > 0 {
-            eval.eval_xyz_into(&sel, &mut y[..k * n], None, threads)?;
-            for (row, &i) in idx.iter().enumerate() {
+            let k = idx.len();
+            if k == 0 {
+                continue;
+            }
+            eval.eval_xyz_into(&sel, &mut y[..k * n], None, Threads::Count(1))?;
+            for (row, &(i, wt)) in idx.iter().enumerate() {
                 let yr = &y[row * n..(row + 1) * n];
                 for ch in 0..channels {
-                    let lw = value(i * channels + ch)? * w[i];
+                    let lw = value(i * channels + ch)? * wt;
                     if lw != 0.0 {
-                        for (o, yv) in out.iter_mut().skip(ch).step_by(channels).zip(yr) {
+                        for (o, yv) in part.iter_mut().skip(ch).step_by(channels).zip(yr) {
                             *o += lw * yv;
                         }
                     }
                 }
             }
         }
-        start = end;
+        Ok(part)
+    };
+    let starts: Vec<usize> = (0..n_pix).step_by(TEXELS_PER_BLOCK * BLOCKS_PER_JOB).collect();
+    let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || starts.len() == 1 {
+        starts.into_iter().map(job).collect()
+    } else {
+        use rayon::prelude::*;
+        crate::parallel::install(threads, || starts.into_par_iter().map(job).collect())
+    };
+    let mut out = vec![0.0; n * channels];
+    for p in parts {
+        for (o, v) in out.iter_mut().zip(p?) {
+            *o += v;
+        }
     }
     Ok(out)
 }

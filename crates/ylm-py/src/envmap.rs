@@ -1,0 +1,134 @@
+//! Bindings of `ylm_core::envmap` (layouts, texel solid angles, projection) and of
+//! `ylm_io::read_image`, for `ylm.envmap`.
+//!
+//! Glue only: `python/ylm/envmap.py` checks dtypes and shapes and makes arrays
+//! C-contiguous; these functions check them again, resolve the layout and NaN policy
+//! names, and call the core inside [`crate::compute`] (GIL released, `CoreError` →
+//! `ylm.errors`). File errors go through [`crate::errors::io_to_py`].
+//!
+//! Pixels are (H, W, C) row-major from the top row, channels interleaved
+//! (docs/CONVENTIONS.md, "Environment maps"). float32 pixels go to
+//! [`ylm_core::envmap::project`] as they are; float64 lat-long pixels up to
+//! [`latlong::PIXEL_EXACT_L_MAX`] go to [`latlong::project_latlong`] without rounding to
+//! float32; other float64 inputs are rounded to float32 first (the layouts' direct sums
+//! and the high-degree ring transform take float32 pixels).
+
+use crate::compute;
+use crate::errors::{io_to_py, raise};
+use crate::sh::{input, shape_str};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use ylm_core::envmap::{latlong, Layout, NanPolicy};
+use ylm_core::Threads;
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(envmap_read, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_project, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_texels, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_layouts, m)?)?;
+    m.add("ENVMAP_PIXEL_EXACT_L_MAX", latlong::PIXEL_EXACT_L_MAX)?;
+    Ok(())
+}
+
+/// `name` as a layout, or `None` for `"auto"`.
+fn layout_of(py: Python<'_>, name: &str) -> PyResult<Option<Layout>> {
+    if name == "auto" {
+        return Ok(None);
+    }
+    Layout::from_name(name).map(Some).ok_or_else(|| {
+        let names: Vec<String> = Layout::ALL.iter().map(|l| format!("'{}'", l.name())).collect();
+        raise(py, "ArgumentError", format!("layout: expected 'auto', {}, got {name:?}", names.join(", ")))
+    })
+}
+
+/// The names `layout=` accepts besides `"auto"`, in the order of the docs.
+#[pyfunction]
+fn envmap_layouts() -> Vec<&'static str> {
+    Layout::ALL.iter().map(|l| l.name()).collect()
+}
+
+/// Read an image file (Radiance .hdr, PFM, PNG, OpenEXR; chosen by magic bytes) as
+/// (H, W, C) float32, top row first, linear values.
+#[pyfunction]
+fn envmap_read<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyArray3<f32>>> {
+    let img = py.detach(|| ylm_io::read_image(&path)).map_err(|e| io_to_py(py, e))?;
+    let (h, w, c) = (img.height, img.width, img.channels);
+    Ok(PyArray1::from_vec(py, img.data).reshape([h, w, c])?)
+}
+
+/// Project pixels (H, W, C) float32 or float64 (C-contiguous) onto real SH: (n, C) float64,
+/// n = (l_max+1)².
+#[pyfunction]
+#[pyo3(signature = (pixels, l_max, layout, cs_phase, nan, threads=None))]
+fn envmap_project<'py>(
+    py: Python<'py>,
+    pixels: &Bound<'py, PyAny>,
+    l_max: i64,
+    layout: &str,
+    cs_phase: bool,
+    nan: &str,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
+    let nan = match nan {
+        "error" => NanPolicy::Error,
+        "zero" => NanPolicy::Zero,
+        _ => return Err(raise(py, "ArgumentError", format!("nan: expected 'error' or 'zero', got {nan:?}"))),
+    };
+    let layout = layout_of(py, layout)?;
+    let shape = pixels.cast::<numpy::PyUntypedArray>().map(|a| a.shape().to_vec()).unwrap_or_default();
+    if shape.len() != 3 {
+        return Err(raise(py, "ShapeError", format!("pixels: expected shape (H, W, C), got {}", shape_str(&shape))));
+    }
+    let (h, w, c) = (shape[0], shape[1], shape[2]);
+    let layout = match layout {
+        Some(l) => l,
+        None => Layout::detect(w, h).map_err(|e| crate::errors::to_py(py, e))?,
+    };
+    let t = Threads::from_option(threads);
+    let n = (l_max + 1) * (l_max + 1);
+    let out = if pixels.cast::<PyArrayDyn<f32>>().is_ok() {
+        let a = input::<f32>(pixels, "pixels")?;
+        let ro = a.readonly();
+        let s = ro.as_slice()?;
+        compute(py, || ylm_core::envmap::project(s, w, h, c, layout, l_max, cs_phase, nan, t))?
+    } else {
+        if pixels.cast::<PyArrayDyn<f64>>().is_err() {
+            return Err(raise(py, "DTypeError", format!("pixels: expected dtype float32 or float64, got {}", dtype_of(pixels))));
+        }
+        let a = input::<f64>(pixels, "pixels")?;
+        let ro = a.readonly();
+        let s = ro.as_slice()?;
+        compute(py, || {
+            if layout == Layout::LatLong && l_max <= latlong::PIXEL_EXACT_L_MAX {
+                latlong::project_latlong(s, w, h, c, l_max, cs_phase, nan, t)
+            } else {
+                let v: Vec<f32> = s.iter().map(|&x| x as f32).collect();
+                ylm_core::envmap::project(&v, w, h, c, layout, l_max, cs_phase, nan, t)
+            }
+        })?
+    };
+    Ok(PyArray1::from_vec(py, out).reshape([n, c])?)
+}
+
+fn dtype_of(a: &Bound<'_, PyAny>) -> String {
+    a.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| a.get_type().to_string())
+}
+
+/// Texel directions (H, W, 3) float64 (unit, ylm frame) and exact solid angles (H, W)
+/// float64 of a layout (`"auto"` detects it from the size).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn envmap_texels<'py>(
+    py: Python<'py>,
+    layout: &str,
+    width: usize,
+    height: usize,
+) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let layout = match layout_of(py, layout)? {
+        Some(l) => l,
+        None => Layout::detect(width, height).map_err(|e| crate::errors::to_py(py, e))?,
+    };
+    let (d, w) = compute(py, || ylm_core::envmap::texels(layout, width, height))?;
+    Ok((PyArray1::from_vec(py, d).reshape([height, width, 3])?, PyArray1::from_vec(py, w).reshape([height, width])?))
+}
