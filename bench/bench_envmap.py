@@ -49,12 +49,12 @@ import glob
 import math
 import os
 import tempfile
-import time
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 import ylm
+from _common import median_ms
 
 try:
     import ducc0
@@ -64,16 +64,6 @@ try:
     import cv2
 except ImportError:  # pragma: no cover
     cv2 = None
-
-
-def median_ms(f, repeats):
-    f()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
 
 
 # --- input files -------------------------------------------------------------------------

@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 import ylm
+from _common import median_seconds as median_s
 from ylm import prt
 
 try:
@@ -40,16 +41,6 @@ try:
 except ImportError:  # pragma: no cover
     trimesh = None
     ray_pyembree = None
-
-
-def median_s(f, repeats):
-    f()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
 
 
 def procedural_mesh():

@@ -19,13 +19,13 @@ tensor (``--products``).
 
 import argparse
 import os
-import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
 import ylm
+from _common import median_us
 from bench_sht import real_to_complex as real_to_ducc  # ylm real → ducc0 / healpy a_lm
 
 try:
@@ -45,17 +45,6 @@ try:
     import spherical
 except ImportError:  # pragma: no cover
     spherical = None
-
-
-def median_us(f, repeats, inner=1):
-    f()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            f()
-        ts.append((time.perf_counter() - t0) / inner)
-    return 1e6 * float(np.median(ts))
 
 
 def inner_for(l_max):

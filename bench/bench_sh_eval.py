@@ -12,23 +12,13 @@ ylm writes into a preallocated array (out=), as the other libraries cannot; the 
 """
 
 import argparse
-import time
 
 import numpy as np
 import sphericart
 from threadpoolctl import threadpool_limits
 
 import ylm
-
-
-def median_time(f, repeats):
-    f()  # warm-up
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+from _common import median_seconds as median_time
 
 
 def numpy_baseline(xyz, l_max):

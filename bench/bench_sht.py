@@ -13,12 +13,12 @@ timing (as SHTns' is); ducc0 has no plan object, so its calls include its own se
 
 import argparse
 import os
-import time
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 import ylm
+from _common import median_ms
 
 try:
     import ducc0
@@ -28,16 +28,6 @@ try:
     import shtns
 except ImportError:  # pragma: no cover
     shtns = None
-
-
-def median_ms(f, repeats):
-    f()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
 
 
 def real_to_complex(c, l_max):

@@ -171,6 +171,23 @@ def test_a_single_bright_texel_gives_y_times_solid_angle(layout, w, h):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * 1000.0)
 
 
+@pytest.mark.parametrize("layout,w,h", [("angular", 40, 40), ("vcross", 24, 32), ("hcross", 32, 24), ("hstrip", 48, 8), ("mirrorball", 40, 40)])
+def test_float64_pixels_are_not_rounded(layout, w, h, rng):
+    # oracle: the direct sum Σ v·Ω·y(d) in numpy over ylm.envmap.texels, with scipy-based
+    # y (real_from_complex); float64 values that float32 cannot hold must give that sum to
+    # f64 rounding, and rounding them to float32 first must move it by ~1e-8
+    dirs, omega = ylm.envmap.texels(layout, w, h)
+    px = rng.uniform(0.1, 1.0, (h, w, 2)) * (omega > 0)[..., None]
+    got = ylm.envmap.project(px, 3, layout=layout)
+    d = dirs.reshape(-1, 3)
+    th, ph = np.arccos(np.clip(d[:, 2], -1, 1)), np.arctan2(d[:, 1], d[:, 0])
+    y = real_from_complex(3, th, ph)  # (N, 16)
+    want = y.T @ (px.reshape(-1, 2) * omega.reshape(-1, 1))
+    assert rel(got, want) < 1e-13
+    rounded = ylm.envmap.project(px.astype(np.float32), 3, layout=layout)
+    assert rel(rounded, want) > 1e-10
+
+
 def test_layouts_agree_on_a_smooth_sky():
     def sky(d):
         return 1.0 + 3.0 * np.exp(2.0 * (d @ np.array([0.3, 0.5, 0.81])) - 2.0)

@@ -8,10 +8,7 @@
 //!
 //! Pixels are (H, W, C) row-major from the top row, channels interleaved
 //! (docs/CONVENTIONS.md, "Environment maps"). float32 pixels go to
-//! [`ylm_core::envmap::project`] as they are; float64 lat-long pixels up to
-//! [`latlong::PIXEL_EXACT_L_MAX`] go to [`latlong::project_latlong`] without rounding to
-//! float32; other float64 inputs are rounded to float32 first (the layouts' direct sums
-//! and the high-degree ring transform take float32 pixels).
+//! [`ylm_core::envmap::project`] as they are, float32 or float64 (never rounded).
 
 use crate::compute;
 use crate::errors::{io_to_py, raise};
@@ -99,14 +96,7 @@ fn envmap_project<'py>(
         let a = input::<f64>(pixels, "pixels")?;
         let ro = a.readonly();
         let s = ro.as_slice()?;
-        compute(py, || {
-            if layout == Layout::LatLong && l_max <= latlong::PIXEL_EXACT_L_MAX {
-                latlong::project_latlong(s, w, h, c, l_max, cs_phase, nan, t)
-            } else {
-                let v: Vec<f32> = s.iter().map(|&x| x as f32).collect();
-                ylm_core::envmap::project(&v, w, h, c, layout, l_max, cs_phase, nan, t)
-            }
-        })?
+        compute(py, || ylm_core::envmap::project(s, w, h, c, layout, l_max, cs_phase, nan, t))?
     };
     Ok(PyArray1::from_vec(py, out).reshape([n, c])?)
 }

@@ -40,7 +40,7 @@
 //!   of the image is allocated: peak memory is the image itself plus O(L·W + L²·C) per thread.
 
 use crate::error::{CoreError, Result};
-use crate::legendre::plm_column;
+use crate::legendre::{plm_column, qmm_seeds, SqrtTables};
 use crate::parallel::Threads;
 use crate::quadrature::gauss_legendre;
 
@@ -50,6 +50,8 @@ use super::NanPolicy;
 pub trait Pixel: Copy + Send + Sync + 'static {
     /// The value in f64 (exact for both types).
     fn to_f64(self) -> f64;
+    /// The slice as f32 when it is one (the type the AVX2 fold reads), else `None`.
+    fn as_f32(p: &[Self]) -> Option<&[f32]>;
 }
 
 /// Pixel `i` (its first value at `p[i·C]`) as four f64 lanes, channels in lanes 0..C.
@@ -71,19 +73,14 @@ fn load_lanes<T: Pixel, const C: usize>(p: &[T], i: usize) -> [f64; 4] {
     }
 }
 
-/// Non-zero top bit in some lane iff that lane is not finite (exponent field all ones):
-/// integer operations, so the check vectorises and costs two instructions per pixel.
-#[inline(always)]
-fn nonfinite_bits(v: [f64; 4]) -> [u64; 4] {
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    const LSB: u64 = 0x0010_0000_0000_0000;
-    v.map(|x| (x.to_bits() & EXP).wrapping_add(LSB))
-}
-
 impl Pixel for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn as_f32(p: &[Self]) -> Option<&[f32]> {
+        Some(p)
     }
 }
 
@@ -91,6 +88,10 @@ impl Pixel for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn as_f32(_: &[Self]) -> Option<&[f32]> {
+        None
     }
 }
 
@@ -203,50 +204,74 @@ impl PhiTables {
     }
 }
 
-/// `acc[k] += Σ_j tab[j·N + k] · fold[j]` for one block: N lane accumulators in registers,
-/// one broadcast and one fused multiply-add per sum and column, columns in order.
+/// Interleaved accumulator sets for a block of N sums: enough independent FMA chains (N·U)
+/// to hide the FMA latency, at most 8 accumulators so that they stay in registers.
+const fn unroll(n: usize) -> usize {
+    match n {
+        1 | 2 => 4,
+        3 | 4 => 2,
+        _ => 1,
+    }
+}
+
+/// `acc[k] += Σ_j tab[j·N + k] · fold[j]` for one block: column i goes to accumulator set
+/// i mod U (U = [`unroll`]`(N)`, set 0 starting from `acc`), the tail after the last full
+/// group of U to set 0, then the sets are added pairwise. A fixed order, shared bit for bit
+/// with [`avx2::block_sums`].
 #[inline(always)]
-fn block_sums<const N: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-    let mut a = [[0.0f64; 4]; N];
-    a.copy_from_slice(&acc[..N]);
-    for (f, t) in fold.iter().zip(tab.chunks_exact(N)) {
+fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    debug_assert_eq!(U, unroll(N));
+    let u_n = U;
+    let mut a = [[[0.0f64; 4]; N]; U];
+    a[0].copy_from_slice(&acc[..N]);
+    let full = fold.len() / u_n * u_n;
+    let fma = |a: &mut [[f64; 4]; N], f: &[f64; 4], t: &[f64]| {
         for k in 0..N {
             for l in 0..4 {
                 a[k][l] = t[k].mul_add(f[l], a[k][l]);
             }
         }
+    };
+    for i in (0..full).step_by(u_n) {
+        for u in 0..u_n {
+            fma(&mut a[u], &fold[i + u], &tab[(i + u) * N..(i + u + 1) * N]);
+        }
     }
-    acc[..N].copy_from_slice(&a);
+    for i in full..fold.len() {
+        fma(&mut a[0], &fold[i], &tab[i * N..(i + 1) * N]);
+    }
+    for k in 0..N {
+        for l in 0..4 {
+            acc[k][l] = match U {
+                1 => a[0][k][l],
+                2 => a[0][k][l] + a[1][k][l],
+                _ => (a[0][k][l] + a[1][k][l]) + (a[2 % U][k][l] + a[3 % U][k][l]),
+            };
+        }
+    }
 }
 
 /// [`block_sums`] for a run-time N (1..=[`MAX_BLOCK`]).
 #[inline(always)]
 fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
     match n {
-        1 => block_sums::<1>(fold, tab, acc),
-        2 => block_sums::<2>(fold, tab, acc),
-        3 => block_sums::<3>(fold, tab, acc),
-        4 => block_sums::<4>(fold, tab, acc),
-        5 => block_sums::<5>(fold, tab, acc),
-        6 => block_sums::<6>(fold, tab, acc),
-        7 => block_sums::<7>(fold, tab, acc),
-        _ => block_sums::<8>(fold, tab, acc),
+        1 => block_sums::<1, 4>(fold, tab, acc),
+        2 => block_sums::<2, 4>(fold, tab, acc),
+        3 => block_sums::<3, 2>(fold, tab, acc),
+        4 => block_sums::<4, 2>(fold, tab, acc),
+        5 => block_sums::<5, 1>(fold, tab, acc),
+        6 => block_sums::<6, 1>(fold, tab, acc),
+        7 => block_sums::<7, 1>(fold, tab, acc),
+        _ => block_sums::<8, 1>(fold, tab, acc),
     }
 }
 
 /// The folded vectors of columns `cols` of one row (`row` starts at the row's first value
-/// and may run on to the end of the image), pixels as four f64 lanes; returns whether a
-/// pixel was not finite. With `zero_bad`, non-finite values are read as 0.
+/// and may run on to the end of the image), pixels as four f64 lanes (portable version of
+/// [`avx2::fold`]). With `zero_bad`, non-finite values are read as 0.
 #[inline(always)]
-fn fold_lanes<T: Pixel, const C: usize>(
-    row: &[T],
-    width: usize,
-    cols: std::ops::Range<usize>,
-    out: &mut [Vec<[f64; 4]>; 4],
-    zero_bad: bool,
-) -> bool {
+fn fold_lanes<T: Pixel, const C: usize>(row: &[T], width: usize, cols: std::ops::Range<usize>, out: &mut [Vec<[f64; 4]>; 4], zero_bad: bool) {
     let half = width / 2;
-    let mut flags = [0u64; 4];
     let [ep, em, op, om] = out;
     let n = cols.len();
     let (ep, em, op, om) = (&mut ep[..n], &mut em[..n], &mut op[..n], &mut om[..n]);
@@ -259,12 +284,6 @@ fn fold_lanes<T: Pixel, const C: usize>(
                 }
             }
         }
-        for v in &p {
-            let b = nonfinite_bits(*v);
-            for l in 0..4 {
-                flags[l] |= b[l];
-            }
-        }
         let [p0, p1, p2, p3] = p;
         for l in 0..4 {
             let (s0, d0) = (p0[l] + p2[l], p0[l] - p2[l]);
@@ -275,9 +294,152 @@ fn fold_lanes<T: Pixel, const C: usize>(
             om[i][l] = d0 - d1;
         }
     }
-    flags[..C].iter().any(|f| f >> 63 != 0)
 }
 
+/// The lane kernel's two loops in AVX2 + FMA intrinsics: LLVM keeps `[f64; 4]` arrays in
+/// scalar registers (measured: the portable fold compiled to `vaddsd` per lane, 3–4× slower).
+/// Same operations in the same order as [`fold_lanes`] and [`block_sums`], so the bits agree.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// Whether this CPU runs the kernels below.
+    pub fn available() -> bool {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+
+    /// Pixel `i` of `p` (its first value at `p[i·C]`) as four f64 lanes; the four-value load
+    /// of [`super::load_lanes`], falling back to it at the end of the slice.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn load<const C: usize>(p: &[f32], i: usize) -> __m256d {
+        let k = i * C;
+        if k + 4 <= p.len() {
+            // SAFETY: p[k..k + 4] is in bounds (checked above); loadu has no alignment needs.
+            unsafe { _mm256_cvtps_pd(_mm_loadu_ps(p.as_ptr().add(k))) }
+        } else {
+            let v = super::load_lanes::<f32, C>(p, i);
+            // SAFETY: four f64 values, unaligned load.
+            unsafe { _mm256_loadu_pd(v.as_ptr()) }
+        }
+    }
+
+    /// [`super::fold_lanes`] without `zero_bad`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`available`]); `cols` lie in `0..width/4` and `row`
+    /// holds at least `width·C` values.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn fold<const C: usize>(row: &[f32], width: usize, cols: std::ops::Range<usize>, out: &mut [Vec<[f64; 4]>; 4]) {
+        let half = width / 2;
+        let [ep, em, op, om] = out;
+        let n = cols.len();
+        let (ep, em, op, om) = (&mut ep[..n], &mut em[..n], &mut op[..n], &mut om[..n]);
+        assert!(cols.end <= width / 4 && row.len() >= width * C);
+        // every four-value load stays inside `row` when it runs past the last pixel by
+        // 4 − C values (always, but on the image's last row)
+        let unchecked = row.len() >= (width - 1) * C + 4;
+        let p = row.as_ptr();
+        for (i, j) in cols.enumerate() {
+            // SAFETY: AVX2 is enabled on this function. Unchecked loads read p[k..k + 4] with
+            // k = idx·C, idx < width, inside `row` by `unchecked`; the stores write
+            // ep[i] .. om[i], i < n.
+            unsafe {
+                let [p0, p1, p2, p3] = if unchecked {
+                    [j, half - 1 - j, half + j, width - 1 - j].map(|idx| _mm256_cvtps_pd(_mm_loadu_ps(p.add(idx * C))))
+                } else {
+                    [load::<C>(row, j), load::<C>(row, half - 1 - j), load::<C>(row, half + j), load::<C>(row, width - 1 - j)]
+                };
+                let (s0, d0) = (_mm256_add_pd(p0, p2), _mm256_sub_pd(p0, p2));
+                let (s1, d1) = (_mm256_add_pd(p1, p3), _mm256_sub_pd(p1, p3));
+                _mm256_storeu_pd(ep.get_unchecked_mut(i).as_mut_ptr(), _mm256_add_pd(s0, s1));
+                _mm256_storeu_pd(em.get_unchecked_mut(i).as_mut_ptr(), _mm256_sub_pd(s0, s1));
+                _mm256_storeu_pd(op.get_unchecked_mut(i).as_mut_ptr(), _mm256_add_pd(d0, d1));
+                _mm256_storeu_pd(om.get_unchecked_mut(i).as_mut_ptr(), _mm256_sub_pd(d0, d1));
+            }
+        }
+    }
+
+    /// [`super::block_sums`] (the same accumulator sets and order), accumulators in registers.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA; `tab.len() >= fold.len()·N`, `acc.len() >= N`.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+        let u_n = U;
+        let n_cols = fold.len();
+        assert!(tab.len() >= n_cols * N && acc.len() >= N);
+        let (f, t) = (fold.as_ptr() as *const f64, tab.as_ptr());
+        // SAFETY: AVX2 and FMA are enabled on this function; column i reads f[4i..4i + 4]
+        // and t[iN..iN + N] with i < n_cols (asserted above); acc[k], k < N.
+        unsafe {
+            let mut a = [[_mm256_setzero_pd(); N]; U];
+            for k in 0..N {
+                a[0][k] = _mm256_loadu_pd(acc[k].as_ptr());
+            }
+            let full = n_cols / u_n * u_n;
+            let mut i = 0;
+            while i < full {
+                for u in 0..u_n {
+                    let fv = _mm256_loadu_pd(f.add(4 * (i + u)));
+                    for k in 0..N {
+                        a[u][k] = _mm256_fmadd_pd(_mm256_broadcast_sd(&*t.add((i + u) * N + k)), fv, a[u][k]);
+                    }
+                }
+                i += u_n;
+            }
+            for i in full..n_cols {
+                let fv = _mm256_loadu_pd(f.add(4 * i));
+                for k in 0..N {
+                    a[0][k] = _mm256_fmadd_pd(_mm256_broadcast_sd(&*t.add(i * N + k)), fv, a[0][k]);
+                }
+            }
+            for k in 0..N {
+                let r = match U {
+                    1 => a[0][k],
+                    2 => _mm256_add_pd(a[0][k], a[1][k]),
+                    _ => _mm256_add_pd(_mm256_add_pd(a[0][k], a[1][k]), _mm256_add_pd(a[2 % U][k], a[3 % U][k])),
+                };
+                _mm256_storeu_pd(acc[k].as_mut_ptr(), r);
+            }
+        }
+    }
+
+    /// [`block_sums`] for a run-time N (1..=[`super::MAX_BLOCK`]).
+    ///
+    /// # Safety
+    /// As [`block_sums`].
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+        // SAFETY: forwarded.
+        unsafe {
+            match n {
+                1 => block_sums::<1, 4>(fold, tab, acc),
+                2 => block_sums::<2, 4>(fold, tab, acc),
+                3 => block_sums::<3, 2>(fold, tab, acc),
+                4 => block_sums::<4, 2>(fold, tab, acc),
+                5 => block_sums::<5, 1>(fold, tab, acc),
+                6 => block_sums::<6, 1>(fold, tab, acc),
+                7 => block_sums::<7, 1>(fold, tab, acc),
+                _ => block_sums::<8, 1>(fold, tab, acc),
+            }
+        }
+    }
+}
+
+/// Stand-in on other architectures: never available.
+#[cfg(not(target_arch = "x86_64"))]
+mod avx2 {
+    pub fn available() -> bool {
+        false
+    }
+    pub unsafe fn fold<const C: usize>(_: &[f32], _: usize, _: std::ops::Range<usize>, _: &mut [Vec<[f64; 4]>; 4]) {
+        unreachable!()
+    }
+    pub unsafe fn block_sums_dyn(_: usize, _: &[[f64; 4]], _: &[f64], _: &mut [[f64; 4]]) {
+        unreachable!()
+    }
+}
 
 /// Dot product in a fixed order (four lanes, then (l0 + l2) + (l1 + l3), then the tail).
 #[inline(always)]
@@ -296,6 +458,90 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
         s = a[k].mul_add(b[k], s);
     }
     s
+}
+
+/// $\Lambda_{lm}(r) = \sum_q w_q \bar P_l^m(\cos\theta_{rq})$ for the `n_rows` rows whose
+/// `q = thetas.len() / n_rows` nodes are `thetas` (row-major) with weights `wsin`
+/// (GL weight × sin θ × Δθ/2), as (n_rows, tri) with `tri` = (L+1)(L+2)/2, entries of one
+/// row ordered m, then l − m.
+///
+/// The recurrence of [`crate::legendre::scaled_column`] (Holmes & Featherstone 2002, eq. 11
+/// and 12) run across all nodes at once, so that each step is one vector loop. Unscaled:
+/// up to [`PIXEL_EXACT_L_MAX`] the smallest seed $\bar Q_m^m \sin^m\theta$ at a pole row's
+/// node stays far above f64's range limit for any image the readers accept (above it the
+/// scaled per-node columns are used).
+fn row_integrals(thetas: &[f64], wsin: &[f64], n_rows: usize, l_max: usize) -> Vec<f64> {
+    let nl = l_max + 1;
+    let tri = nl * (nl + 1) / 2;
+    let n = thetas.len();
+    let q = n / n_rows.max(1);
+    let mut lambda = vec![0.0; n_rows * tri];
+    let mut col_start = 0;
+    if l_max > PIXEL_EXACT_L_MAX {
+        for m in 0..=l_max {
+            let width_m = nl - m;
+            let col = plm_column(m, l_max, thetas);
+            for r in 0..n_rows {
+                let dst = &mut lambda[r * tri + col_start..r * tri + col_start + width_m];
+                for k in 0..q {
+                    let i = r * q + k;
+                    for (d, v) in dst.iter_mut().zip(&col[i * width_m..(i + 1) * width_m]) {
+                        *d += wsin[i] * v;
+                    }
+                }
+            }
+            col_start += width_m;
+        }
+        return lambda;
+    }
+    let (rho, z): (Vec<f64>, Vec<f64>) = thetas.iter().map(|t| {
+        let (s, c) = t.sin_cos();
+        (s.abs(), c)
+    }).unzip();
+    let t = SqrtTables::new(l_max);
+    let (sq, rs) = (&t.sq, &t.rsq);
+    let qmm = qmm_seeds(l_max);
+    let mut pmm = vec![qmm[0]; n];
+    let (mut p1, mut p2, mut p) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for m in 0..=l_max {
+        if m > 0 {
+            let ratio = qmm[m] / qmm[m - 1];
+            for (v, r) in pmm.iter_mut().zip(&rho) {
+                *v *= r * ratio;
+            }
+        }
+        p1.copy_from_slice(&pmm);
+        for l in m..=l_max {
+            if l == m {
+                p.copy_from_slice(&p1);
+            } else if l == m + 1 {
+                let c = sq[2 * m + 3];
+                for ((o, zi), a) in p.iter_mut().zip(&z).zip(&p1) {
+                    *o = c * zi * a;
+                }
+            } else {
+                let a = sq[2 * l - 1] * sq[2 * l + 1] * rs[l - m] * rs[l + m];
+                let ab = a * sq[l - 1 - m] * sq[l - 1 + m] * rs[2 * l - 3] * rs[2 * l - 1];
+                for (((o, zi), x1), x2) in p.iter_mut().zip(&z).zip(&p1).zip(&p2) {
+                    *o = a * zi * x1 - ab * x2;
+                }
+            }
+            let k = col_start + l - m;
+            for r in 0..n_rows {
+                let mut acc = 0.0;
+                for (w, v) in wsin[r * q..(r + 1) * q].iter().zip(&p[r * q..(r + 1) * q]) {
+                    acc += w * v;
+                }
+                lambda[r * tri + k] = acc;
+            }
+            if l > m {
+                std::mem::swap(&mut p2, &mut p1);
+                std::mem::swap(&mut p1, &mut p);
+            }
+        }
+        col_start += nl - m;
+    }
+    lambda
 }
 
 /// One chunk of rows → its partial coefficients (n, C).
@@ -343,29 +589,15 @@ impl<T: Pixel> Chunk<'_, T> {
         let n_rows = rows.len();
         // lambda[(r, m, l − m)] (triangular per row)
         let tri = nl * (nl + 1) / 2;
-        let mut lambda = vec![0.0; n_rows * tri];
-        let mut col_start = 0;
-        for m in 0..=l_max {
-            let width_m = nl - m;
-            let col = plm_column(m, l_max, &thetas);
-            for r in 0..n_rows {
-                let dst = &mut lambda[r * tri + col_start..r * tri + col_start + width_m];
-                for k in 0..q {
-                    let i = r * q + k;
-                    let w = wsin[i];
-                    for (d, v) in dst.iter_mut().zip(&col[i * width_m..(i + 1) * width_m]) {
-                        *d += w * v;
-                    }
-                }
-            }
-            col_start += width_m;
-        }
+        let lambda = row_integrals(&thetas, &wsin, n_rows, l_max);
         // φ: fold each row and take the sums A_m, B_m
         let len = phi.len;
         // the lane kernel: folded rows of 2 to 4 channels, each pixel one vector of four f64
         // lanes (its channels first), so nothing is de-interleaved; otherwise the
         // channel-major path (`phi_sums`)
         let lanes = phi.folded && (2..=4).contains(&c);
+        let simd = avx2::available();
+        debug_assert!(!lanes || phi.blocks[0].sums[0] == (0, false), "A_0 is the first sum");
         let mut vals = vec![0.0; if lanes { 0 } else { width * c }];
         let mut fold = vec![0.0; if lanes { 0 } else { 4 * len }];
         let mut a_m = vec![0.0; nl * c];
@@ -377,34 +609,53 @@ impl<T: Pixel> Chunk<'_, T> {
         for (ri, r) in rows.clone().enumerate() {
             if lanes {
                 let row = &pixels[r * width * c..];
-                acc.fill([0.0; 4]);
-                let mut j0 = 0;
-                while j0 < len {
-                    let j1 = (j0 + COLS_PER_PASS).min(len);
-                    // (a match, not a closure: everything stays inlined in the SIMD entry point)
-                    let bad = match c {
-                        2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, false),
-                        3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, false),
-                        _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, false),
-                    };
-                    if bad {
-                        if nan == NanPolicy::Error {
-                            return Err(first_bad(pixels, width * c, c, rows.clone()));
+                // A_0 = Σ e⁺ (the first sum of the first block, table entries 1) is finite
+                // iff every value of the row is (f32 or f64 values summed in f64 cannot
+                // overflow, and a NaN or ±∞ propagates through the folds and the sum), so
+                // bad pixels cost nothing until a row has one; that row is then redone
+                // with the bad values read as 0, or reported.
+                for zero_bad in [false, true] {
+                    acc.fill([0.0; 4]);
+                    let mut j0 = 0;
+                    while j0 < len {
+                        let j1 = (j0 + COLS_PER_PASS).min(len);
+                        // (a match, not a closure: everything stays inlined in the SIMD entry point)
+                        match (T::as_f32(row), zero_bad) {
+                            // SAFETY: AVX2 and FMA checked (`simd`); j1 <= W/4 and the row holds W·C values
+                            (Some(row), false) if simd => unsafe {
+                                match c {
+                                    2 => avx2::fold::<2>(row, width, j0..j1, &mut folds),
+                                    3 => avx2::fold::<3>(row, width, j0..j1, &mut folds),
+                                    _ => avx2::fold::<4>(row, width, j0..j1, &mut folds),
+                                }
+                            },
+                            _ => match c {
+                                2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, zero_bad),
+                                3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, zero_bad),
+                                _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, zero_bad),
+                            },
                         }
-                        match c {
-                            2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, true),
-                            3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, true),
-                            _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, true),
-                        };
+                        let mut k0 = 0;
+                        for b in &phi.blocks {
+                            let nb = b.sums.len();
+                            let f = &folds[b.fold as usize][..j1 - j0];
+                            let (tab, dst) = (&b.tab[j0 * nb..j1 * nb], &mut acc[k0..k0 + nb]);
+                            if simd {
+                                // SAFETY: AVX2 and FMA checked; tab holds nb values per column of f
+                                unsafe { avx2::block_sums_dyn(nb, f, tab, dst) }
+                            } else {
+                                block_sums_dyn(nb, f, tab, dst);
+                            }
+                            k0 += nb;
+                        }
+                        j0 = j1;
                     }
-                    let mut k0 = 0;
-                    for b in &phi.blocks {
-                        let nb = b.sums.len();
-                        let f = &folds[b.fold as usize][..j1 - j0];
-                        block_sums_dyn(nb, f, &b.tab[j0 * nb..j1 * nb], &mut acc[k0..k0 + nb]);
-                        k0 += nb;
+                    if acc[0][..c].iter().all(|v| v.is_finite()) {
+                        break;
                     }
-                    j0 = j1;
+                    if nan == NanPolicy::Error {
+                        return Err(first_bad(pixels, width * c, c, rows.clone()));
+                    }
                 }
                 a_m.fill(0.0);
                 b_m.fill(0.0);

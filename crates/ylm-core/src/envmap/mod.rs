@@ -31,7 +31,7 @@
 //!   OpenGL order +x, −x, +y, −y, +z, −z, each stored as the OpenGL / Direct3D table
 //!   ([`Face::direction`]) has it, s right and t down. That table describes the faces seen
 //!   from inside in a *left-handed* y-up frame (Direct3D's: +z forward); ylm reads it in its
-//!   right-handed native frame by negating z ($z_n 	o -z_n$), which makes the files
+//!   right-handed native frame by negating z ($z_n \to -z_n$), which makes the files
 //!   exactly the cells of the cross: +x right, −x left, +y top, −y bottom, **+z the front**
 //!   (the cross's centre, −z_n) and −z the back. This is what cmft, Filament's cmgen, three.js
 //!   (`flipEnvMap`) and the `px/nx/py/ny/pz/nz` and `right/left/top/bottom/front/back`
@@ -39,9 +39,9 @@
 //! - **Mirror ball** (a photographed chrome sphere, square, the disc inscribed): the same
 //!   picture frame as the angular map (HDRShop converts between the two by the radial remap
 //!   alone). The texel at $(u, v)$, $r \le 1$, sees the direction at angle
-//!   $	heta = 2rcsin r$ from the centre direction −z_n:
-//!   $(\sin	heta\,u/r,\ \sin	heta\,v/r,\ -\cos	heta)$. Its Jacobian is constant,
-//!   $d\omega = 4\,du\,dv$ ($\sin	heta\,d	heta = 4r\,dr$), so a texel weighs exactly
+//!   $\theta = 2\arcsin r$ from the centre direction −z_n:
+//!   $(\sin\theta\,u/r,\ \sin\theta\,v/r,\ -\cos\theta)$. Its Jacobian is constant,
+//!   $d\omega = 4\,du\,dv$ ($\sin\theta\,d\theta = 4r\,dr$), so a texel weighs exactly
 //!   4 × (area of the texel inside the disc), in closed form ([`disc_rect_area`]).
 //!   Directions near the rim are compressed without bound (the whole back hemisphere
 //!   lies in the outer ring $r > 1/\sqrt2$), which is why probes prefer the angular map.
@@ -429,15 +429,15 @@ pub enum NanPolicy {
 /// the image is O(L²·(1024 + C)) per thread).
 ///
 /// # Shapes
-/// `pixels`: (H, W, C) row-major from the top, f32 linear radiance; returns (n, C) f64,
-/// n = (l_max+1)².
+/// `pixels`: (H, W, C) row-major from the top, linear radiance, f32 (what the readers
+/// return) or f64 (used as it is, never rounded); returns (n, C) f64, n = (l_max+1)².
 ///
 /// # Errors
 /// [`CoreError::ShapeMismatch`]; layout errors as [`Layout::check`]; a non-finite pixel under
 /// [`NanPolicy::Error`] is [`CoreError::NonFinite`] with the row-major pixel index as `row`.
 #[allow(clippy::too_many_arguments)]
-pub fn project(
-    pixels: &[f32],
+pub fn project<T: latlong::Pixel>(
+    pixels: &[T],
     width: usize,
     height: usize,
     channels: usize,
@@ -458,7 +458,7 @@ pub fn project(
         });
     }
     let value = |i: usize| -> Result<f64> {
-        let v = pixels[i] as f64;
+        let v = pixels[i].to_f64();
         if v.is_finite() {
             Ok(v)
         } else {
