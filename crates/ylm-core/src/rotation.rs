@@ -343,8 +343,7 @@ impl RisboRows<'_> {
         // a libm call, so the portable fallback below uses plain multiply and add
         #[cfg(target_arch = "x86_64")]
         if let Some(v3) = pulp::x86::V3::try_new() {
-            // (the trait method, not a closure: see `crate::sh::dispatch_v3`)
-            return <pulp::x86::V3 as pulp::Simd>::vectorize(v3, self);
+            return v3.vectorize(move || pulp::WithSimd::with_simd(self, v3));
         }
         self.portable()
     }

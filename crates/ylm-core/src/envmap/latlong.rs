@@ -768,6 +768,22 @@ impl<T: Pixel> Chunk<'_, T> {
     }
 }
 
+/// Run `job` in pulp's AVX2 + FMA entry point where the CPU has it (else pulp's best).
+///
+/// `job` goes to `V3::vectorize` as a [`pulp::WithSimd`] value, not inside a closure: every
+/// step from pulp's `#[target_feature]` function down to the kernels is `#[inline(always)]`,
+/// so the kernels are compiled with FMA. (A closure is an ordinary function that LLVM may
+/// decline to inline when it is large; measured here, the whole chunk then ran without
+/// target features and every `mul_add` became a call to `fma`: 3–6× slower.)
+fn dispatch<J: pulp::WithSimd>(job: J) -> J::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        // the trait method (V3's inherent `vectorize` takes a closure)
+        return <pulp::x86::V3 as pulp::Simd>::vectorize(v3, job);
+    }
+    pulp::Arch::new().dispatch(job)
+}
+
 /// The error naming the first non-finite pixel (row-major) of `rows`.
 fn first_bad<T: Pixel>(pixels: &[T], row_len: usize, c: usize, rows: std::ops::Range<usize>) -> CoreError {
     let start = rows.start * row_len;
@@ -811,7 +827,7 @@ pub fn project_latlong<T: Pixel>(
     let gl = gauss_legendre(q);
     let chunks: Vec<std::ops::Range<usize>> =
         (0..height).step_by(ROWS_PER_CHUNK).map(|s| s..(s + ROWS_PER_CHUNK).min(height)).collect();
-    let job = |rows: std::ops::Range<usize>| crate::sh::dispatch_v3(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &phi, gl: &gl });
+    let job = |rows: std::ops::Range<usize>| dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &phi, gl: &gl });
     let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || chunks.len() == 1 {
         chunks.into_iter().map(job).collect()
     } else {

@@ -612,18 +612,11 @@ pub fn eval_xyz_grad<T: Real>(
 /// Run a SIMD job at AVX2 (x86-64-v3) at most: the evaluation kernels were tuned there and
 /// measured 10–40 % slower with AVX-512 (wider stores, lower clocks), which the transforms
 /// in `sht.rs` do use. Elsewhere (and on machines without AVX2), pulp's best level.
-///
-/// `job` goes to `V3::vectorize` as a [`pulp::WithSimd`] value (the trait method), not inside
-/// a closure: every step from pulp's `#[target_feature]` function down to the kernels is
-/// `#[inline(always)]`, so the kernels are compiled with AVX2 and FMA. A closure is an
-/// ordinary function that LLVM may decline to inline when it is large; measured on the
-/// lat-long projection, the whole job then ran without target features and every `mul_add`
-/// became a call to libm's `fma` (3–6× slower, the same bits).
 #[inline(always)]
 pub(crate) fn dispatch_v3<J: pulp::WithSimd>(job: J) -> J::Output {
     #[cfg(target_arch = "x86_64")]
     if let Some(v3) = pulp::x86::V3::try_new() {
-        return <pulp::x86::V3 as pulp::Simd>::vectorize(v3, job);
+        return v3.vectorize(move || job.with_simd(v3));
     }
     pulp::Arch::new().dispatch(job)
 }
