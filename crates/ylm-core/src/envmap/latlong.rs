@@ -204,23 +204,31 @@ impl PhiTables {
     }
 }
 
-/// Interleaved accumulator sets for a block of N sums: enough independent FMA chains (N·U)
-/// to hide the FMA latency, at most 8 accumulators so that they stay in registers.
-const fn unroll(n: usize) -> usize {
-    match n {
-        1 | 2 => 4,
-        3 | 4 => 2,
-        _ => 1,
-    }
+/// `$f::<N, U>(args)` for a block of run-time size `n` (1..=[`MAX_BLOCK`]), with U the
+/// number of interleaved accumulator sets: enough independent FMA chains (N·U ≥ 4) to hide
+/// the FMA latency, at most 8 accumulators so that they stay in registers. The one table
+/// of (N, U) for both [`block_sums`] and [`avx2::block_sums`].
+macro_rules! by_block_size {
+    ($f:ident, $n:expr, $($arg:expr),*) => {
+        match $n {
+            1 => $f::<1, 4>($($arg),*),
+            2 => $f::<2, 4>($($arg),*),
+            3 => $f::<3, 2>($($arg),*),
+            4 => $f::<4, 2>($($arg),*),
+            5 => $f::<5, 1>($($arg),*),
+            6 => $f::<6, 1>($($arg),*),
+            7 => $f::<7, 1>($($arg),*),
+            _ => $f::<8, 1>($($arg),*),
+        }
+    };
 }
 
 /// `acc[k] += Σ_j tab[j·N + k] · fold[j]` for one block: column i goes to accumulator set
-/// i mod U (U = [`unroll`]`(N)`, set 0 starting from `acc`), the tail after the last full
+/// i mod U (U from `by_block_size!`, set 0 starting from `acc`), the tail after the last full
 /// group of U to set 0, then the sets are added pairwise. A fixed order, shared bit for bit
 /// with [`avx2::block_sums`].
 #[inline(always)]
 fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-    debug_assert_eq!(U, unroll(N));
     let u_n = U;
     let mut a = [[[0.0f64; 4]; N]; U];
     a[0].copy_from_slice(&acc[..N]);
@@ -254,16 +262,7 @@ fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], ac
 /// [`block_sums`] for a run-time N (1..=[`MAX_BLOCK`]).
 #[inline(always)]
 fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-    match n {
-        1 => block_sums::<1, 4>(fold, tab, acc),
-        2 => block_sums::<2, 4>(fold, tab, acc),
-        3 => block_sums::<3, 2>(fold, tab, acc),
-        4 => block_sums::<4, 2>(fold, tab, acc),
-        5 => block_sums::<5, 1>(fold, tab, acc),
-        6 => block_sums::<6, 1>(fold, tab, acc),
-        7 => block_sums::<7, 1>(fold, tab, acc),
-        _ => block_sums::<8, 1>(fold, tab, acc),
-    }
+    by_block_size!(block_sums, n, fold, tab, acc)
 }
 
 /// The folded vectors of columns `cols` of one row (`row` starts at the row's first value
@@ -412,18 +411,7 @@ mod avx2 {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
         // SAFETY: forwarded.
-        unsafe {
-            match n {
-                1 => block_sums::<1, 4>(fold, tab, acc),
-                2 => block_sums::<2, 4>(fold, tab, acc),
-                3 => block_sums::<3, 2>(fold, tab, acc),
-                4 => block_sums::<4, 2>(fold, tab, acc),
-                5 => block_sums::<5, 1>(fold, tab, acc),
-                6 => block_sums::<6, 1>(fold, tab, acc),
-                7 => block_sums::<7, 1>(fold, tab, acc),
-                _ => block_sums::<8, 1>(fold, tab, acc),
-            }
-        }
+        unsafe { by_block_size!(block_sums, n, fold, tab, acc) }
     }
 }
 
