@@ -24,20 +24,43 @@
 //!    onto the ring's $n_\phi$ frequencies, so any grid takes any $l_{max}$.
 //!
 //! Analysis runs the same two steps transposed. Rings at $\pm z$ share $\bar P_l^m$ up to
-//! $(-1)^{l-m}$, so one recurrence serves both (even and odd l − m summed apart). The
-//! recurrence $\bar P_l^m = a_l^m (z \bar P_{l-1}^m - b_l^m \bar P_{l-2}^m)$ (legendre.rs)
-//! runs on 8 ring pairs at once (SIMD lanes); its seed $\bar P_m^m = \bar Q_m^m \sin^m\theta$
-//! is carried with an extra exponent (legendre.rs `Scaled`) until it is representable, so
-//! nothing underflows to $l_{max} \ge 4096$. Rings where $\bar P_l^m < 10^{-150}$ for all
-//! $l \le L$ are skipped: $m > L\sin\theta + \max(100, L/100)$ (the criterion of libsharp /
-//! ducc0, \[1\]).
+//! $(-1)^{l-m}$, so one recurrence serves both (even and odd l − m summed apart).
 //!
-//! Parallelism: step 1 over fixed chunks of 16 m, step 2 over rings; each output element is
-//! computed by the same code in the same order whatever the thread count, so the bits do
-//! not depend on it.
+//! # The Legendre step: a recurrence in $t = z^2$ (Ishioka \[2\], as in libsharp / ducc0)
+//!
+//! With $\epsilon_l = \sqrt{(l^2-m^2)/(4l^2-1)}$ the three-term recurrence is
+//! $z\bar P_l = \epsilon_{l+1}\bar P_{l+1} + \epsilon_l\bar P_{l-1}$ (fixed m). Write the odd
+//! members as $O_k = \bar P_{m+2k+1}/z$ and the even ones as $E_k = \bar P_{m+2k}$. The
+//! recurrence at $l = m+2k$ gives $E_k = \epsilon_{m+2k+1}O_k + \epsilon_{m+2k}O_{k-1}$: two
+//! terms. Using it at $l = m+2k+1$ as well gives a three-term recurrence in t alone,
+//! $O_{k+1} = (A_k t + B_k)\,O_k - C_k O_{k-1}$, with
+//! $A_k = 1/(\epsilon_{m+2k+2}\epsilon_{m+2k+3})$,
+//! $B_k = -(\epsilon_{m+2k+1}^2 + \epsilon_{m+2k+2}^2)A_k$ and
+//! $C_k = \epsilon_{m+2k}\epsilon_{m+2k+1}A_k$. Rescaled as $\lambda_k = O_k/D_k$, with
+//! $D_0 = D_1 = 1$ and $D_{k+1} = -C_k D_{k-1}$, it becomes
+//! $\lambda_{k+1} = (a_k t + b_k)\lambda_k + \lambda_{k-1}$: two fused multiply-adds per two
+//! degrees. Then
+//! $$\sum_l c_l\bar P_l = \sum_k (d_k + z\,e_k)\,\lambda_k,\quad
+//! d_k = D_k(c_{m+2k}\epsilon_{m+2k+1} + c_{m+2k+2}\epsilon_{m+2k+2}),\quad e_k = D_k c_{m+2k+1}.$$
+//! Synthesis accumulates $\sum d_k\lambda_k$ and $\sum e_k\lambda_k$ (re and im) per ring pair:
+//! north $= S_d + zS_e$, south $= S_d - zS_e$. So one (degree, ring pair) costs three
+//! FMAs, where the plain recurrence costs five operations. Analysis forms $\sum_r\lambda_k g_r$
+//! and $\sum_r\lambda_k z g_r$ and maps them back with the same two-term relations. The seed
+//! $\lambda_0 = \sqrt{2m+3}\,\bar P_m^m$, with $\bar P_m^m = \bar Q_m^m\sin^m\theta$, is carried
+//! with an extra exponent (legendre.rs `Scaled`) until it is representable, so nothing
+//! underflows to $l_{max} \ge 4096$. Rings where $\bar P_l^m < 10^{-150}$ for all $l \le L$
+//! are skipped: $m > L\sin\theta + \max(100, L/100)$ (the criterion of libsharp / ducc0,
+//! \[1\]). The kernels run on 8 ring pairs at once, in AVX2 + FMA intrinsics where the CPU
+//! has them (module `avx2`); the portable code does the same operations in the same order.
+//!
+//! Parallelism: step 1 over fixed chunks of 16 m, step 2 over groups of 8 rings. Each output
+//! element is computed by the same code in the same order whatever the thread count, so the
+//! bits do not depend on it.
 //!
 //! 1. M. Reinecke, D. S. Seljebotn, "Libsharp – spherical harmonic transforms revisited",
 //!    A&A 554 (2013) A112.
+//! 2. K. Ishioka, "A new recurrence formula for efficient computation of spherical harmonic
+//!    transform", J. Meteor. Soc. Japan 96 (2018) 241–249.
 
 use crate::error::{CoreError, Result};
 use crate::grid::RingGrid;
@@ -76,6 +99,8 @@ pub struct ShtPlan {
     sq: SqrtTables,
     r2c: HashMap<usize, Arc<dyn RealToComplex<f64>>>,
     c2r: HashMap<usize, Arc<dyn ComplexToReal<f64>>>,
+    /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
+    simd: bool,
 }
 
 impl std::fmt::Debug for ShtPlan {
@@ -180,7 +205,7 @@ impl ShtPlan {
             c2r.entry(n).or_insert_with(|| planner.plan_fft_inverse(n));
         }
         Ok(ShtPlan {
-            sq: SqrtTables::new(l_max),
+            sq: SqrtTables::new(l_max + 2),
             grid,
             l_max,
             cs_phase,
@@ -192,6 +217,7 @@ impl ShtPlan {
             seed_ratio,
             r2c,
             c2r,
+            simd: avx2::available(),
         })
     }
 
@@ -256,20 +282,43 @@ impl ShtPlan {
         Ok(())
     }
 
-    /// Recurrence coefficients of column m: (a_l, a_l b_l) for l = m+2..=L at index l - m.
-    fn column_coeffs(&self, m: usize, a: &mut Vec<f64>, ab: &mut Vec<f64>) {
+    /// The tables of column m for the x² recurrence (module docs): (a_k, b_k), D_k and ε_l.
+    fn column(&self, m: usize, col: &mut Column) {
         let (sq, rs) = (&self.sq.sq, &self.sq.rsq);
-        a.clear();
-        ab.clear();
-        a.resize(self.l_max + 1 - m, 0.0);
-        ab.resize(self.l_max + 1 - m, 0.0);
-        if m < self.l_max {
-            a[1] = sq[2 * m + 3];
+        let kmax = (self.l_max - m) / 2;
+        col.kmax = kmax;
+        // ε_l = √((l−m)(l+m)/((2l−1)(2l+1))) for l = m..=m+2K+3 (ε_m = 0)
+        col.eps.clear();
+        col.eps.push(0.0);
+        for l in m + 1..=m + 2 * kmax + 3 {
+            col.eps
+                .push(sq[l - m] * sq[l + m] * rs[2 * l - 1] * rs[2 * l + 1]);
         }
-        for l in m + 2..=self.l_max {
-            let av = sq[2 * l - 1] * sq[2 * l + 1] * rs[l - m] * rs[l + m];
-            a[l - m] = av;
-            ab[l - m] = av * sq[l - 1 - m] * sq[l - 1 + m] * rs[2 * l - 3] * rs[2 * l - 1];
+        let e = &col.eps;
+        // 1/ε_l, l > m
+        let ie = |l: usize| rs[l - m] * rs[l + m] * sq[2 * l - 1] * sq[2 * l + 1];
+        col.rec.clear();
+        col.rec4.clear();
+        col.d.clear();
+        col.d.push(1.0);
+        let (mut d_prev, mut d_cur) = (1.0f64, 1.0f64);
+        for k in 0..kmax {
+            let j = 2 * k;
+            // O_{k+1} = (A t + B) O_k − C O_{k−1}
+            let a_big = ie(m + j + 2) * ie(m + j + 3);
+            let b_big = -(e[j + 2] * e[j + 2] + e[j + 1] * e[j + 1]) * a_big;
+            let d_next = if k == 0 {
+                1.0
+            } else {
+                -(e[j + 1] * e[j] * a_big) * d_prev
+            };
+            let q = d_cur / d_next;
+            let (ak, bk) = (a_big * q, b_big * q);
+            col.rec.push([ak, bk]);
+            col.rec4.push([ak, ak, ak, ak, bk, bk, bk, bk]);
+            col.d.push(d_next);
+            d_prev = d_cur;
+            d_cur = d_next;
         }
     }
 
@@ -304,15 +353,20 @@ impl ShtPlan {
             });
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
-        let per_m = nr * c * 2;
-        let mut fm = vec![0.0; (l_max + 1) * per_m];
+        // Fourier coefficients (A_m, B_m) as [chunk][ring][m − m0][channel][2]: each chunk's
+        // columns contiguous for its task, each ring's 16 m contiguous for its FFT
+        let per_chunk = nr * M_CHUNK * c * 2;
+        let mut fm = vec![0.0; (l_max / M_CHUNK + 1) * per_chunk];
+        // the coefficients by order: one sequential pass over the flat index (walking it per
+        // order instead jumps ~2l values per degree, a cache miss each)
+        let by_m = MMajor::new(l_max, c, coeffs);
         // step 1: Legendre transforms, chunks of M_CHUNK columns
-        for_chunks(threads, &mut fm, M_CHUNK * per_m, |chunk, out| {
+        for_chunks(threads, &mut fm, per_chunk, |chunk, out| {
             pulp::Arch::new().dispatch(SynthChunk {
                 plan: self,
                 chunk,
                 out,
-                coeffs,
+                by_m: &by_m,
                 c,
             });
         });
@@ -323,201 +377,215 @@ impl ShtPlan {
 
     /// Step 1 of synthesis for the columns m0..m0+16 (`out`: their Fourier coefficients).
     #[inline(always)]
-    fn synth_chunk(&self, chunk: usize, out: &mut [f64], coeffs: &[f64], c: usize) {
-        let (l_max, per_m) = (self.l_max, self.grid.n_rings() * c * 2);
+    fn synth_chunk(&self, chunk: usize, out: &mut [f64], by_m: &MMajor, c: usize) {
         let m0 = chunk * M_CHUNK;
-        let mut a = Vec::new();
-        let mut ab = Vec::new();
-        let mut cre = Vec::new();
-        let mut cim = Vec::new();
+        let m1 = (m0 + M_CHUNK).min(self.l_max + 1);
+        let mut col = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
-        for (dm, col) in out.chunks_mut(per_m).enumerate() {
-            let m = m0 + dm;
-            self.column_coeffs(m, &mut a, &mut ab);
-            let s = self.scale(m);
-            cre.clear();
-            cim.clear();
-            for l in m..=l_max {
-                for k in 0..c {
-                    cre.push(s * coeffs[(l * (l + 1) + m) * c + k]);
-                    cim.push(if m > 0 {
-                        s * coeffs[(l * (l + 1) - m) * c + k]
-                    } else {
-                        0.0
-                    });
-                }
-            }
+        for m in m0..m1 {
+            let dm = m - m0;
+            let fm = &mut *out;
+            let coeffs = by_m.row(m);
+            self.column(m, &mut col);
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
-                let b0 = bi * W;
-                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())]
-                    .iter()
-                    .copied()
-                    .max()
-                    .unwrap_or(0)
-                {
-                    continue;
+            }
+            let mut ch0 = 0;
+            while ch0 < c {
+                let cg = (c - ch0).min(4);
+                match cg {
+                    1 => self.synth_column::<1>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
+                    2 => self.synth_column::<2>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
+                    3 => self.synth_column::<3>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
+                    _ => self.synth_column::<4>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
                 }
-                self.synth_block(m, b0, sd, &a, &ab, &cre, &cim, c, col);
+                ch0 += cg;
             }
         }
     }
 
+    /// Column m (`dm` = m − m0 in its chunk) of synthesis for the channels ch0..ch0+CG, all
+    /// ring pairs. `coeffs`: (c_{l,m}, c_{l,−m}) as [l − m][channel]. Writes (A_m, B_m) of
+    /// each ring into the chunk's `fm` at `((ring · 16 + dm) · c + channel) · 2`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn synth_block(
+    fn synth_column<const CG: usize>(
         &self,
         m: usize,
-        b0: usize,
-        seeds: &[Scaled; W],
-        a: &[f64],
-        ab: &[f64],
-        cre: &[f64],
-        cim: &[f64],
+        dm: usize,
+        ch0: usize,
         c: usize,
-        col: &mut [f64],
+        col: &Column,
+        seeds: &[[Scaled; W]],
+        coeffs: (&[f64], &[f64]),
+        fm: &mut [f64],
     ) {
-        let l_max = self.l_max;
-        let mut z = [0.0; W];
-        for w in 0..W {
-            if b0 + w < self.pairs.len() {
-                z[w] = self.z[b0 + w];
+        let s = self.scale(m);
+        let (cpos, cneg) = coeffs;
+        // per k and channel: D_k (c_{m+2k} ε_{m+2k+1} + c_{m+2k+2} ε_{m+2k+2}) and
+        // D_k c_{m+2k+1}, each for (l, m) and (l, −m)
+        // (each value repeated in four lanes, so that the AVX2 kernel multiplies from memory
+        // instead of broadcasting: a broadcast costs two µops on the FMA ports of some CPUs)
+        let mut coef: Vec<[[[f64; 4]; 4]; CG]> = Vec::with_capacity(col.kmax + 1);
+        for k in 0..=col.kmax {
+            let (j, d) = (2 * k * c, s * col.d[k]);
+            let (e1, e2) = (col.eps[2 * k + 1], col.eps[2 * k + 2]);
+            let (p, q) = (&cpos[j..j + 3 * c], &cneg[j..j + 3 * c]);
+            let mut v = [[[0.0; 4]; 4]; CG];
+            for (g, vg) in v.iter_mut().enumerate() {
+                let ch = ch0 + g;
+                let vals = [
+                    d * (p[ch] * e1 + p[2 * c + ch] * e2),
+                    d * (q[ch] * e1 + q[2 * c + ch] * e2),
+                    d * p[c + ch],
+                    d * q[c + ch],
+                ];
+                for (x, val) in vg.iter_mut().zip(vals) {
+                    *x = [val; 4];
+                }
             }
+            coef.push(v);
         }
-        if c == 1 {
-            let acc = synth_c1(m, l_max, a, ab, cre, cim, &z, seeds);
-            self.store_synth(b0, &acc, c, col);
-            return;
-        }
-        // accumulators [parity][re/im][k][w]
-        let mut acc = vec![[0.0f64; W]; 4 * c];
-        // phase A: lanes whose seed is not yet representable (shared with the fast path)
-        let start = if seeds.iter().all(|s| s.exp == 0) {
-            let mut p1 = [0.0; W];
-            for w in 0..W {
-                p1[w] = seeds[w].mant;
+        let lam0 = self.sq.sq[2 * m + 3];
+        for (bi, sd) in seeds.iter().enumerate() {
+            let b0 = bi * W;
+            let b1 = (b0 + W).min(self.pairs.len());
+            if m > self.mlim[b0..b1].iter().copied().max().unwrap_or(0) {
+                continue;
             }
-            Some((m, p1, [0.0; W]))
-        } else {
-            scaled_lanes::<false>(m, l_max, a, ab, &z, seeds, |l, v| {
-                let par = (l - m) & 1;
-                for k in 0..c {
-                    let (vr, vi) = (cre[(l - m) * c + k], cim[(l - m) * c + k]);
-                    for w in 0..W {
-                        acc[(par * 2) * c + k][w] += v[w] * vr;
-                        acc[(par * 2 + 1) * c + k][w] += v[w] * vi;
+            let (z, t) = self.lanes_zt(b0);
+            let mut acc = [[[0.0f64; W]; 4]; CG];
+            let start = if sd.iter().all(|s| s.exp == 0) {
+                Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
+            } else {
+                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, |k, v| {
+                    for (a, cf) in acc.iter_mut().zip(&coef[k]) {
+                        for q in 0..4 {
+                            for w in 0..W {
+                                a[q][w] += v[w] * cf[q][0];
+                            }
+                        }
+                    }
+                })
+            };
+            if let Some((k0, l0, l1)) = start {
+                if self.simd {
+                    // SAFETY: `simd` is set only where avx2::available() said so.
+                    unsafe { avx2::synth::<CG>(&col.rec4, &coef, &t, k0, &l0, &l1, &mut acc) };
+                } else {
+                    synth_kernel::<CG>(&col.rec, &coef, &t, k0, l0, l1, &mut acc);
+                }
+            }
+            // north: A + z B, south: A − z B (z → −z flips the odd part)
+            for w in 0..b1 - b0 {
+                let pair = self.pairs[b0 + w];
+                for (g, a) in acc.iter().enumerate() {
+                    let ch = ch0 + g;
+                    let (or, oi) = (z[w] * a[2][w], z[w] * a[3][w]);
+                    let n = ((pair.north * M_CHUNK + dm) * c + ch) * 2;
+                    fm[n] = a[0][w] + or;
+                    fm[n + 1] = a[1][w] + oi;
+                    if let Some(sr) = pair.south {
+                        let o = ((sr * M_CHUNK + dm) * c + ch) * 2;
+                        fm[o] = a[0][w] - or;
+                        fm[o + 1] = a[1][w] - oi;
                     }
                 }
-            })
-        };
-        let Some((l_start, mut p1, mut p2)) = start else {
-            self.store_synth(b0, &acc, c, col);
-            return;
-        };
-        // phase B: all lanes together
-        let mut l = l_start;
-        while l <= l_max {
-            let par = (l - m) & 1;
-            let base = (l - m) * c;
-            for k in 0..c {
-                let (vr, vi) = (cre[base + k], cim[base + k]);
-                let (ar, ai) = acc.split_at_mut((par * 2 + 1) * c);
-                let r = &mut ar[par * 2 * c + k];
-                let i = &mut ai[k];
-                for w in 0..W {
-                    r[w] += p1[w] * vr;
-                    i[w] += p1[w] * vi;
-                }
-            }
-            if l == l_max {
-                break;
-            }
-            let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
-            for w in 0..W {
-                let q = al * (z[w] * p1[w]) - abl * p2[w];
-                p2[w] = p1[w];
-                p1[w] = q;
-            }
-            l += 1;
-        }
-        self.store_synth(b0, &acc, c, col);
-    }
-
-    fn store_synth(&self, b0: usize, acc: &[[f64; W]], c: usize, col: &mut [f64]) {
-        for w in 0..W {
-            let p = b0 + w;
-            if p >= self.pairs.len() {
-                break;
-            }
-            let pair = self.pairs[p];
-            for k in 0..c {
-                let (er, ei) = (acc[k][w], acc[c + k][w]);
-                let (or, oi) = (acc[2 * c + k][w], acc[3 * c + k][w]);
-                let n = (pair.north * c + k) * 2;
-                col[n] = er + or;
-                col[n + 1] = ei + oi;
-                if let Some(s) = pair.south {
-                    let s = (s * c + k) * 2;
-                    col[s] = er - or;
-                    col[s + 1] = ei - oi;
-                }
             }
         }
     }
 
+    /// z = cos θ of the north rings of block `b0..b0+W` and t = z² (zero past the last pair).
+    #[inline(always)]
+    fn lanes_zt(&self, b0: usize) -> ([f64; W], [f64; W]) {
+        let mut z = [0.0; W];
+        for (w, zw) in z.iter_mut().enumerate() {
+            if b0 + w < self.pairs.len() {
+                *zw = self.z[b0 + w];
+            }
+        }
+        (z, z.map(|v| v * v))
+    }
+
+    /// Step 2 of synthesis: one real FFT per ring, in groups of 8 consecutive rings (whose
+    /// Fourier coefficients lie side by side in each chunk of `fm`).
     fn rings_synthesis(&self, fm: &[f64], samples: &mut [f64], c: usize, threads: Threads) {
+        const RG: usize = 8;
         let nr = self.grid.n_rings();
-        let per_m = nr * c * 2;
+        let per_chunk = nr * M_CHUNK * c * 2;
         let l_max = self.l_max;
-        let mut slices: Vec<(usize, &mut [f64])> = Vec::with_capacity(nr);
+        let mut groups: Vec<(usize, &mut [f64])> = Vec::with_capacity(nr.div_ceil(RG));
         let mut rest = samples;
-        for r in 0..nr {
-            let (head, tail) = rest.split_at_mut(self.grid.n_phi[r] * c);
-            slices.push((r, head));
+        for r0 in (0..nr).step_by(RG) {
+            let len: usize = self.grid.n_phi[r0..(r0 + RG).min(nr)].iter().sum::<usize>() * c;
+            let (head, tail) = rest.split_at_mut(len);
+            groups.push((r0, head));
             rest = tail;
         }
-        let run = |(r, out): (usize, &mut [f64])| {
-            let n = self.grid.n_phi[r];
-            let fft = &self.c2r[&n];
-            let mut spec = fft.make_input_vec();
-            let mut buf = fft.make_output_vec();
-            let mut scratch = fft.make_scratch_vec();
-            let phi0 = self.grid.phi0[r];
+        let run = |(r0, out): (usize, &mut [f64])| {
+            let rings = r0..(r0 + RG).min(nr);
+            let mut specs: Vec<Vec<Complex<f64>>> = rings
+                .clone()
+                .map(|r| self.c2r[&self.grid.n_phi[r]].make_input_vec())
+                .collect();
+            let phases: Vec<Option<Vec<Complex<f64>>>> = rings
+                .clone()
+                .map(|r| ring_phases(self.grid.phi0[r], l_max))
+                .collect();
             for k in 0..c {
-                spec.iter_mut().for_each(|v| *v = Complex::new(0.0, 0.0));
-                for m in 0..=l_max {
-                    let o = m * per_m + (r * c + k) * 2;
-                    let (am, bm) = (fm[o], fm[o + 1]);
-                    if am == 0.0 && bm == 0.0 {
-                        continue;
-                    }
-                    let x = if phi0 == 0.0 {
-                        Complex::new(am, -bm)
-                    } else {
-                        let (s, co) = (m as f64 * phi0).sin_cos();
-                        Complex::new(am, -bm) * Complex::new(co, s)
-                    };
-                    let b = m % n;
-                    if m == 0 {
-                        spec[0].re += x.re;
-                    } else if b == 0 || 2 * b == n {
-                        spec[b].re += x.re;
-                    } else if 2 * b < n {
-                        spec[b] += x * 0.5;
-                    } else {
-                        spec[n - b] += x.conj() * 0.5;
+                specs
+                    .iter_mut()
+                    .for_each(|s| s.iter_mut().for_each(|v| *v = Complex::new(0.0, 0.0)));
+                for chunk in 0..=l_max / M_CHUNK {
+                    let (mlo, mhi) = (chunk * M_CHUNK, ((chunk + 1) * M_CHUNK).min(l_max + 1));
+                    for (i, r) in rings.clone().enumerate() {
+                        let (spec, n) = (&mut specs[i], self.grid.n_phi[r]);
+                        let base = chunk * per_chunk + (r * M_CHUNK * c + k) * 2;
+                        // b = m mod n from one division per chunk
+                        let mut b = mlo % n;
+                        for m in mlo..mhi {
+                            if m > mlo {
+                                b += 1;
+                                if b == n {
+                                    b = 0;
+                                }
+                            }
+                            let o = base + (m - mlo) * c * 2;
+                            let (am, bm) = (fm[o], fm[o + 1]);
+                            let x = match &phases[i] {
+                                None => Complex::new(am, -bm),
+                                Some(ph) => Complex::new(am, -bm) * ph[m],
+                            };
+                            if m == 0 {
+                                spec[0].re += x.re;
+                            } else if b == 0 || 2 * b == n {
+                                spec[b].re += x.re;
+                            } else if 2 * b < n {
+                                spec[b] += x * 0.5;
+                            } else {
+                                spec[n - b] += x.conj() * 0.5;
+                            }
+                        }
                     }
                 }
-                let _ = fft.process_with_scratch(&mut spec, &mut buf, &mut scratch);
-                for (j, v) in buf.iter().enumerate() {
-                    out[j * c + k] = *v;
+                let mut pos = 0;
+                for (i, r) in rings.clone().enumerate() {
+                    let n = self.grid.n_phi[r];
+                    let fft = &self.c2r[&n];
+                    let mut buf = fft.make_output_vec();
+                    let mut scratch = fft.make_scratch_vec();
+                    let _ = fft.process_with_scratch(&mut specs[i], &mut buf, &mut scratch);
+                    for (j, v) in buf.iter().enumerate() {
+                        out[(pos + j) * c + k] = *v;
+                    }
+                    pos += n;
                 }
             }
         };
         if threads.resolve() <= 1 {
-            slices.into_iter().for_each(run);
+            groups.into_iter().for_each(run);
         } else {
-            install(threads, || slices.into_par_iter().for_each(run));
+            install(threads, || groups.into_par_iter().for_each(run));
         }
     }
 
@@ -572,25 +640,30 @@ impl ShtPlan {
                 let mut scratch = fft.make_scratch_vec();
                 let off = self.grid.offset(r);
                 let wr = if weighted { self.grid.weights[r] } else { 1.0 };
-                let phi0 = self.grid.phi0[r];
+                let phases = ring_phases(self.grid.phi0[r], l_max);
                 for k in 0..c {
                     for (j, v) in inp.iter_mut().enumerate() {
                         *v = samples[(off + j) * c + k];
                     }
                     let _ = fft.process_with_scratch(&mut inp, &mut spec, &mut scratch);
+                    // b = m mod n, kept by increments (a division per m costs more than the rest)
+                    let mut b = 0;
                     for m in 0..=l_max {
-                        let b = m % n;
+                        if m > 0 {
+                            b += 1;
+                            if b == n {
+                                b = 0;
+                            }
+                        }
                         // S_m = Σ_j f_j e^{-i m φ_j} = e^{-i m φ0} Z_b
                         let zb = if 2 * b <= n {
                             spec[b]
                         } else {
                             spec[n - b].conj()
                         };
-                        let s = if phi0 == 0.0 {
-                            zb
-                        } else {
-                            let (sn, co) = (m as f64 * phi0).sin_cos();
-                            zb * Complex::new(co, -sn)
+                        let s = match &phases {
+                            None => zb,
+                            Some(ph) => zb * ph[m].conj(),
                         };
                         let o = (m * c + k) * 2;
                         out[o] = wr * s.re;
@@ -617,23 +690,31 @@ impl ShtPlan {
                 (0..n_chunks).into_par_iter().map(column).collect()
             })
         };
-        // scatter columns into the flat index l(l+1) ± m
-        for (chunk, col) in columns.iter().enumerate() {
+        // scatter the columns into the flat index l(l+1) ± m in one sequential pass over it
+        let mut starts = vec![(0usize, 0usize); l_max + 1];
+        for (chunk, _) in columns.iter().enumerate() {
             let mut pos = 0;
             for m in chunk * M_CHUNK..((chunk + 1) * M_CHUNK).min(l_max + 1) {
-                let len = (l_max + 1 - m) * c;
-                let (cre, cim) = col[pos..pos + 2 * len].split_at(len);
-                for l in m..=l_max {
-                    for k in 0..c {
-                        coeffs[(l * (l + 1) + m) * c + k] = cre[(l - m) * c + k];
-                        if m > 0 {
-                            coeffs[(l * (l + 1) - m) * c + k] = cim[(l - m) * c + k];
-                        }
-                    }
-                }
-                pos += 2 * len;
+                starts[m] = (pos, (l_max + 1 - m) * c);
+                pos += 2 * (l_max + 1 - m) * c;
             }
         }
+        for_tiles(l_max, |l, m| {
+            let base = l * (l + 1);
+            {
+                let col = &columns[m / M_CHUNK];
+                let (st, len) = starts[m];
+                let i = st + (l - m) * c;
+                for k in 0..c {
+                    coeffs[(base + m) * c + k] = col[i + k];
+                }
+                if m > 0 {
+                    for k in 0..c {
+                        coeffs[(base - m) * c + k] = col[len + i + k];
+                    }
+                }
+            }
+        });
         Ok(())
     }
 
@@ -644,408 +725,274 @@ impl ShtPlan {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(l_max + 1);
         let mut out = Vec::new();
-        let mut a = Vec::new();
-        let mut ab = Vec::new();
-        let mut part = Vec::new();
+        let mut col = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
-            self.column_coeffs(m, &mut a, &mut ab);
+            self.column(m, &mut col);
+            for (bi, sd) in seeds.iter_mut().enumerate() {
+                self.advance_seeds(sd, bi * W, m);
+            }
             let len = (l_max + 1 - m) * c;
             let start = out.len();
             out.resize(start + 2 * len, 0.0);
             let (cre, cim) = out[start..].split_at_mut(len);
-            // lane-wise partial sums for c == 1, reduced once per column
-            part.clear();
-            if c == 1 {
-                part.resize(2 * W * (l_max + 1 - m), 0.0);
-            }
-            for (bi, sd) in seeds.iter_mut().enumerate() {
-                self.advance_seeds(sd, bi * W, m);
-                let b0 = bi * W;
-                if m > self.mlim[b0..(b0 + W).min(self.pairs.len())]
-                    .iter()
-                    .copied()
-                    .max()
-                    .unwrap_or(0)
-                {
-                    continue;
+            let mut ch0 = 0;
+            while ch0 < c {
+                let cg = (c - ch0).min(4);
+                match cg {
+                    1 => self.anal_column::<1>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
+                    2 => self.anal_column::<2>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
+                    3 => self.anal_column::<3>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
+                    _ => self.anal_column::<4>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
                 }
-                self.anal_block(m, b0, sd, &a, &ab, g, per_r, c, cre, cim, &mut part);
+                ch0 += cg;
             }
-            if c == 1 {
-                for (j, v) in part.chunks_exact(2 * W).enumerate() {
-                    let (r, i) = v.split_at(W);
-                    cre[j] += hsum(r.try_into().unwrap());
-                    cim[j] += hsum(i.try_into().unwrap());
-                }
-            }
-            let s = self.scale(m);
-            cre.iter_mut().for_each(|v| *v *= s);
-            cim.iter_mut().for_each(|v| *v *= s);
         }
         out
     }
 
+    /// Column m of analysis for the channels ch0..ch0+CG: sums over all ring pairs into
+    /// `cre[(l − m) c + ch]` (order m) and `cim` (order −m).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn anal_block(
+    fn anal_column<const CG: usize>(
         &self,
         m: usize,
-        b0: usize,
-        seeds: &[Scaled; W],
-        a: &[f64],
-        ab: &[f64],
+        ch0: usize,
+        c: usize,
+        col: &Column,
+        seeds: &[[Scaled; W]],
         g: &[f64],
         per_r: usize,
-        c: usize,
         cre: &mut [f64],
         cim: &mut [f64],
-        part: &mut [f64],
     ) {
         let l_max = self.l_max;
-        let mut z = [0.0; W];
-        // inputs [parity][re/im][k][w]: even = north + south, odd = north - south
-        let mut x = vec![[0.0f64; W]; 4 * c];
-        for w in 0..W {
-            let p = b0 + w;
-            if p >= self.pairs.len() {
+        // lane-wise partial sums [k][channel][S re, S im, T re, T im][4 lanes]
+        let mut part = vec![[[[0.0f64; 4]; 4]; CG]; col.kmax + 1];
+        let lam0 = self.sq.sq[2 * m + 3];
+        for (bi, sd) in seeds.iter().enumerate() {
+            let b0 = bi * W;
+            let b1 = (b0 + W).min(self.pairs.len());
+            if m > self.mlim[b0..b1].iter().copied().max().unwrap_or(0) {
                 continue;
             }
-            z[w] = self.z[p];
-            let pair = self.pairs[p];
-            for k in 0..c {
-                let o = pair.north * per_r + (m * c + k) * 2;
-                let (nre, nim) = (g[o], g[o + 1]);
-                let (sre, sim) = match pair.south {
-                    Some(s) => {
-                        let o = s * per_r + (m * c + k) * 2;
-                        (g[o], g[o + 1])
+            let (z, t) = self.lanes_zt(b0);
+            // inputs [channel][q][w]: q = 0, 1 north + south (re, im); 2, 3 z (north − south)
+            let mut x = [[[0.0f64; W]; 4]; CG];
+            for w in 0..b1 - b0 {
+                let pair = self.pairs[b0 + w];
+                for (gi, xg) in x.iter_mut().enumerate() {
+                    let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
+                    let (nre, nim) = (g[o], g[o + 1]);
+                    let (sre, sim) = match pair.south {
+                        Some(s) => {
+                            let o = s * per_r + (m * c + ch0 + gi) * 2;
+                            (g[o], g[o + 1])
+                        }
+                        None => (0.0, 0.0),
+                    };
+                    xg[0][w] = nre + sre;
+                    xg[1][w] = nim + sim;
+                    xg[2][w] = z[w] * (nre - sre);
+                    xg[3][w] = z[w] * (nim - sim);
+                }
+            }
+            let start = if sd.iter().all(|s| s.exp == 0) {
+                Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
+            } else {
+                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, |k, v| {
+                    // (plain products: a closure does not inherit the FMA target feature)
+                    for (p, xg) in part[k].iter_mut().zip(&x) {
+                        for q in 0..4 {
+                            for j in 0..4 {
+                                p[q][j] += v[j] * xg[q][j] + v[j + 4] * xg[q][j + 4];
+                            }
+                        }
                     }
-                    None => (0.0, 0.0),
-                };
-                x[k][w] = nre + sre;
-                x[c + k][w] = nim + sim;
-                x[2 * c + k][w] = nre - sre;
-                x[3 * c + k][w] = nim - sim;
+                })
+            };
+            if let Some((k0, l0, l1)) = start {
+                if self.simd {
+                    // SAFETY: `simd` is set only where avx2::available() said so.
+                    unsafe { avx2::anal::<CG>(&col.rec4, &t, &x, k0, &l0, &l1, &mut part) };
+                } else {
+                    anal_kernel::<CG>(&col.rec, &t, &x, k0, l0, l1, &mut part);
+                }
             }
         }
-        if c == 1 {
-            anal_c1(m, l_max, a, ab, &x, &z, seeds, part);
-            return;
-        }
-        // phase A (shared with the fast path): lanes still below 2^-150 contribute nothing
-        let start = if seeds.iter().all(|s| s.exp == 0) {
-            let mut p1 = [0.0; W];
-            for w in 0..W {
-                p1[w] = seeds[w].mant;
-            }
-            Some((m, p1, [0.0; W]))
-        } else {
-            scaled_lanes::<true>(m, l_max, a, ab, &z, seeds, |l, v| {
-                let par = (l - m) & 1;
-                for k in 0..c {
-                    let mut sr = [0.0; W];
-                    let mut si = [0.0; W];
-                    for w in 0..W {
-                        sr[w] = v[w] * x[par * 2 * c + k][w];
-                        si[w] = v[w] * x[(par * 2 + 1) * c + k][w];
-                    }
-                    cre[(l - m) * c + k] += hsum(&sr);
-                    cim[(l - m) * c + k] += hsum(&si);
+        // c_{m+2k+1} = D_k T_k, c_{m+2k} = ε_{m+2k+1} D_k S_k + ε_{m+2k} D_{k−1} S_{k−1}
+        let s = self.scale(m);
+        let mut prev = [[0.0f64; 2]; CG];
+        for (k, pk) in part.iter().enumerate() {
+            let (l, d) = (m + 2 * k, col.d[k]);
+            let (e1, e0) = (col.eps[2 * k + 1], col.eps[2 * k]);
+            for (gi, p) in pk.iter().enumerate() {
+                let ch = ch0 + gi;
+                let (sr, si) = (d * hsum4(&p[0]), d * hsum4(&p[1]));
+                let i = (l - m) * c + ch;
+                cre[i] = s * (e1 * sr + e0 * prev[gi][0]);
+                cim[i] = s * (e1 * si + e0 * prev[gi][1]);
+                if l < l_max {
+                    cre[i + c] = s * (d * hsum4(&p[2]));
+                    cim[i + c] = s * (d * hsum4(&p[3]));
                 }
-            })
-        };
-        let Some((l_start, mut p1, mut p2)) = start else {
-            return;
-        };
-        let mut l = l_start;
-        while l <= l_max {
-            let par = (l - m) & 1;
-            let base = (l - m) * c;
-            for k in 0..c {
-                let xr = &x[par * 2 * c + k];
-                let xi = &x[(par * 2 + 1) * c + k];
-                let mut sr = [0.0; W];
-                let mut si = [0.0; W];
-                for w in 0..W {
-                    sr[w] = p1[w] * xr[w];
-                    si[w] = p1[w] * xi[w];
-                }
-                cre[base + k] += hsum(&sr);
-                cim[base + k] += hsum(&si);
+                prev[gi] = [sr, si];
             }
-            if l == l_max {
-                break;
-            }
-            let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
-            for w in 0..W {
-                let q = al * (z[w] * p1[w]) - abl * p2[w];
-                p2[w] = p1[w];
-                p1[w] = q;
-            }
-            l += 1;
         }
     }
 }
 
-/// Phase B of synthesis for one channel: the recurrence on W lanes with l unrolled by two
-/// (even l − m, then odd), accumulators in registers. Returns [even re, even im, odd re,
-/// odd im] lane sums.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn synth_lanes_c1(
-    m: usize,
-    l_start: usize,
-    l_max: usize,
-    a: &[f64],
-    ab: &[f64],
-    cre: &[f64],
-    cim: &[f64],
-    z: &[f64; W],
-    mut p1: [f64; W],
-    mut p2: [f64; W],
-) -> [[f64; W]; 4] {
-    let (mut er, mut ei, mut or, mut oi) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
-    let mut l = l_start;
-    // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
-    macro_rules! step {
-        ($l:expr) => {{
-            let (al, abl) = (a[$l - m], ab[$l - m]);
-            for w in 0..W {
-                let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
-                p2[w] = p1[w];
-                p1[w] = q;
-            }
-        }};
-    }
-    macro_rules! acc {
-        ($r:ident, $i:ident, $l:expr) => {{
-            let (vr, vi) = (cre[$l - m], cim[$l - m]);
-            for w in 0..W {
-                $r[w] = p1[w].mul_add(vr, $r[w]);
-                $i[w] = p1[w].mul_add(vi, $i[w]);
-            }
-        }};
-    }
-    if (l - m) & 1 == 1 {
-        acc!(or, oi, l);
-        if l == l_max {
-            return [er, ei, or, oi];
-        }
-        step!(l + 1);
-        l += 1;
-    }
-    while l + 1 <= l_max {
-        acc!(er, ei, l);
-        step!(l + 1);
-        acc!(or, oi, l + 1);
-        if l + 2 <= l_max {
-            step!(l + 2);
-        }
-        l += 2;
-    }
-    if l == l_max {
-        acc!(er, ei, l);
-    }
-    [er, ei, or, oi]
+/// Tables of one column m for the x² recurrence, reused across blocks and channels.
+#[derive(Debug, Default)]
+struct Column {
+    /// K = ⌊(L − m)/2⌋: λ_0..=λ_K are needed
+    kmax: usize,
+    /// (a_k, b_k), k = 0..K: λ_{k+1} = (a_k t + b_k) λ_k + λ_{k−1}
+    rec: Vec<[f64; 2]>,
+    /// (a_k, a_k, a_k, a_k, b_k, b_k, b_k, b_k): `rec` in four lanes for the AVX2 kernels
+    rec4: Vec<[f64; 8]>,
+    /// D_k, k = 0..=K: $\bar P_{m+2k+1}^m = z D_k \lambda_k$
+    d: Vec<f64>,
+    /// ε_{m+j}, j = 0..=2K+3
+    eps: Vec<f64>,
 }
 
-/// Phase B of analysis for one channel: lane-wise partial sums `part[(l−m)][re/im][w]`
-/// (reduced once per column by the caller, in a fixed order).
+/// One step of the x² recurrence on W lanes: (λ_k, λ_{k−1}) → (λ_{k+1}, λ_k); two fused
+/// multiply-adds per lane, one of them on the dependency chain.
+#[inline(always)]
+fn step(r: [f64; 2], t: &[f64; W], l0: &mut [f64; W], l1: &mut [f64; W]) {
+    for w in 0..W {
+        let f = r[0].mul_add(t[w], r[1]);
+        let n = f.mul_add(l0[w], l1[w]);
+        l1[w] = l0[w];
+        l0[w] = n;
+    }
+}
+
+/// Synthesis sums from k0 to K on W lanes, state (λ_{k0}, λ_{k0−1}):
+/// `acc[ch][q] += λ_k coef[k][ch][q]`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn anal_lanes_c1(
-    m: usize,
-    l_start: usize,
-    l_max: usize,
-    a: &[f64],
-    ab: &[f64],
-    x: &[[f64; W]],
-    z: &[f64; W],
-    mut p1: [f64; W],
-    mut p2: [f64; W],
-    part: &mut [f64],
+fn synth_kernel<const CG: usize>(
+    rec: &[[f64; 2]],
+    coef: &[[[[f64; 4]; 4]; CG]],
+    t: &[f64; W],
+    k0: usize,
+    mut l0: [f64; W],
+    mut l1: [f64; W],
+    acc: &mut [[[f64; W]; 4]; CG],
 ) {
-    let (xer, xei, xor, xoi) = (x[0], x[1], x[2], x[3]);
-    let mut l = l_start;
-    // P_l = (a z) P_{l-1} - (a b) P_{l-2}: one fused multiply-add on the dependency chain
-    macro_rules! step {
-        ($l:expr) => {{
-            let (al, abl) = (a[$l - m], ab[$l - m]);
-            for w in 0..W {
-                let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
-                p2[w] = p1[w];
-                p1[w] = q;
+    let kmax = coef.len() - 1;
+    let mut a = *acc;
+    let mut k = k0;
+    loop {
+        let cf = &coef[k];
+        for g in 0..CG {
+            for q in 0..4 {
+                for w in 0..W {
+                    a[g][q][w] = l0[w].mul_add(cf[g][q][0], a[g][q][w]);
+                }
             }
-        }};
+        }
+        if k == kmax {
+            break;
+        }
+        step(rec[k], t, &mut l0, &mut l1);
+        k += 1;
     }
-    macro_rules! acc {
-        ($xr:ident, $xi:ident, $l:expr) => {{
-            let o = ($l - m) * 2 * W;
-            let (pr, pi) = part[o..o + 2 * W].split_at_mut(W);
-            for w in 0..W {
-                pr[w] = p1[w].mul_add($xr[w], pr[w]);
-                pi[w] = p1[w].mul_add($xi[w], pi[w]);
+    *acc = a;
+}
+
+/// `p[ch][q] += λ x[ch][q]`, the two halves of the W lanes summed into four.
+#[inline(always)]
+fn anal_acc<const CG: usize>(p: &mut [[[f64; 4]; 4]; CG], v: &[f64; W], x: &[[[f64; W]; 4]; CG]) {
+    for g in 0..CG {
+        for q in 0..4 {
+            for j in 0..4 {
+                p[g][q][j] = v[j + 4].mul_add(x[g][q][j + 4], v[j].mul_add(x[g][q][j], p[g][q][j]));
             }
-        }};
-    }
-    if (l - m) & 1 == 1 {
-        acc!(xor, xoi, l);
-        if l == l_max {
-            return;
         }
-        step!(l + 1);
-        l += 1;
-    }
-    while l + 1 <= l_max {
-        acc!(xer, xei, l);
-        step!(l + 1);
-        acc!(xor, xoi, l + 1);
-        if l + 2 <= l_max {
-            step!(l + 2);
-        }
-        l += 2;
-    }
-    if l == l_max {
-        acc!(xer, xei, l);
     }
 }
 
-/// Lanes whose values are below 2^-150 carry a binary exponent (in steps of 2^300) and do
-/// not contribute; this runs the recurrence on all W lanes at once until every lane is
-/// representable, checking for rescaling every 4 degrees (the recurrence grows by at most
-/// ~√(2m+3) per step, far inside the 2^873 of headroom). Returns the degree reached and the
-/// state (P at it, P before it).
+/// Analysis sums from k0 to K on W lanes, state (λ_{k0}, λ_{k0−1}), into `part[k]`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn scaled_lanes<const SKIP_EMPTY: bool>(
-    m: usize,
-    l_max: usize,
-    a: &[f64],
-    ab: &[f64],
-    z: &[f64; W],
+fn anal_kernel<const CG: usize>(
+    rec: &[[f64; 2]],
+    t: &[f64; W],
+    x: &[[[f64; W]; 4]; CG],
+    k0: usize,
+    mut l0: [f64; W],
+    mut l1: [f64; W],
+    part: &mut [[[[f64; 4]; 4]; CG]],
+) {
+    let kmax = part.len() - 1;
+    let mut k = k0;
+    loop {
+        anal_acc::<CG>(&mut part[k], &l0, x);
+        if k == kmax {
+            break;
+        }
+        step(rec[k], t, &mut l0, &mut l1);
+        k += 1;
+    }
+}
+
+/// Lanes whose λ is below 2^-150 carry a binary exponent in steps of 2^300 (legendre.rs
+/// `Scaled`) and contribute nothing. This runs the recurrence on all W lanes until every
+/// lane is representable, calling `visit(k, λ_k)` (unrepresentable lanes zeroed) whenever a
+/// lane contributes, and rescales a lane when it passes 2^150 (the recurrence grows by at
+/// most |a| + |b| + 1 ≲ 2^16 per step, checked every four steps, far inside the 2^873 of
+/// headroom). Returns the step
+/// reached and the state (λ_k, λ_{k−1}), or None if the column ends first.
+#[inline(always)]
+fn scaled_phase(
+    rec: &[[f64; 2]],
+    t: &[f64; W],
     seeds: &[Scaled; W],
+    lam0: f64,
+    kmax: usize,
     mut visit: impl FnMut(usize, &[f64; W]),
 ) -> Option<(usize, [f64; W], [f64; W])> {
-    let mut p1 = [0.0; W];
-    let mut p2 = [0.0; W];
-    let mut e = [0i32; W];
-    let mut mask = [0.0; W];
-    for w in 0..W {
-        p1[w] = seeds[w].mant;
-        e[w] = seeds[w].exp;
-        mask[w] = if e[w] == 0 { 1.0 } else { 0.0 };
-    }
-    let mut l = m;
+    let mut l0 = seeds.map(|s| s.mant * lam0);
+    let mut l1 = [0.0; W];
+    let mut e = seeds.map(|s| s.exp);
+    let mut mask = e.map(|x| if x == 0 { 1.0 } else { 0.0 });
     let down = 2f64.powi(-300);
+    let mut k = 0;
     loop {
         if e.iter().all(|&x| x == 0) {
-            return Some((l, p1, p2));
+            return Some((k, l0, l1));
         }
-        if !SKIP_EMPTY || mask.iter().any(|&k| k != 0.0) {
-            let mut v = [0.0; W];
-            for w in 0..W {
-                v[w] = p1[w] * mask[w];
+        // four steps between checks: a lane found representable late has lost
+        // contributions below 2^-150 · 2^64, far under rounding
+        let active = mask.iter().any(|&v| v != 0.0);
+        for _ in 0..4 {
+            if active {
+                let mut v = [0.0; W];
+                for w in 0..W {
+                    v[w] = l0[w] * mask[w];
+                }
+                visit(k, &v);
             }
-            visit(l, &v);
+            if k == kmax {
+                return None;
+            }
+            step(rec[k], t, &mut l0, &mut l1);
+            k += 1;
         }
-        if l == l_max {
-            return None;
-        }
-        let (al, abl) = (a[l + 1 - m], ab[l + 1 - m]);
         for w in 0..W {
-            let q = (al * z[w]).mul_add(p1[w], -(abl * p2[w]));
-            p2[w] = p1[w];
-            p1[w] = q;
-        }
-        l += 1;
-        if (l - m) % 4 == 0 {
-            for w in 0..W {
-                if e[w] < 0 && p1[w].abs() > 1.427_247_692_705_959_9e45 {
-                    p1[w] *= down;
-                    p2[w] *= down;
-                    e[w] += 1;
-                    if e[w] == 0 {
-                        mask[w] = 1.0;
-                    }
+            if e[w] < 0 && l0[w].abs() > 1.427_247_692_705_959_9e45 {
+                l0[w] *= down;
+                l1[w] *= down;
+                e[w] += 1;
+                if e[w] == 0 {
+                    mask[w] = 1.0;
                 }
             }
         }
-    }
-}
-
-/// Synthesis of one channel on W lanes: [even re, even im, odd re, odd im] lane sums.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn synth_c1(
-    m: usize,
-    l_max: usize,
-    a: &[f64],
-    ab: &[f64],
-    cre: &[f64],
-    cim: &[f64],
-    z: &[f64; W],
-    seeds: &[Scaled; W],
-) -> Vec<[f64; W]> {
-    let mut acc = vec![[0.0; W]; 4];
-    let start = if seeds.iter().all(|s| s.exp == 0) {
-        let mut p1 = [0.0; W];
-        for w in 0..W {
-            p1[w] = seeds[w].mant;
-        }
-        Some((m, p1, [0.0; W]))
-    } else {
-        scaled_lanes::<false>(m, l_max, a, ab, z, seeds, |l, v| {
-            let q = ((l - m) & 1) * 2;
-            let (vr, vi) = (cre[l - m], cim[l - m]);
-            for w in 0..W {
-                acc[q][w] += v[w] * vr;
-                acc[q + 1][w] += v[w] * vi;
-            }
-        })
-    };
-    if let Some((l, p1, p2)) = start {
-        let r = synth_lanes_c1(m, l, l_max, a, ab, cre, cim, z, p1, p2);
-        for q in 0..4 {
-            for w in 0..W {
-                acc[q][w] += r[q][w];
-            }
-        }
-    }
-    acc
-}
-
-/// Analysis of one channel on W lanes into the lane-wise partial sums `part`.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn anal_c1(
-    m: usize,
-    l_max: usize,
-    a: &[f64],
-    ab: &[f64],
-    x: &[[f64; W]],
-    z: &[f64; W],
-    seeds: &[Scaled; W],
-    part: &mut [f64],
-) {
-    let start = if seeds.iter().all(|s| s.exp == 0) {
-        let mut p1 = [0.0; W];
-        for w in 0..W {
-            p1[w] = seeds[w].mant;
-        }
-        Some((m, p1, [0.0; W]))
-    } else {
-        scaled_lanes::<true>(m, l_max, a, ab, z, seeds, |l, v| {
-            let q = ((l - m) & 1) * 2;
-            let o = (l - m) * 2 * W;
-            for w in 0..W {
-                part[o + w] += v[w] * x[q][w];
-                part[o + W + w] += v[w] * x[q + 1][w];
-            }
-        })
-    };
-    if let Some((l, p1, p2)) = start {
-        anal_lanes_c1(m, l, l_max, a, ab, x, z, p1, p2, part);
     }
 }
 
@@ -1054,7 +1001,7 @@ struct SynthChunk<'a> {
     plan: &'a ShtPlan,
     chunk: usize,
     out: &'a mut [f64],
-    coeffs: &'a [f64],
+    by_m: &'a MMajor,
     c: usize,
 }
 
@@ -1063,7 +1010,7 @@ impl pulp::WithSimd for SynthChunk<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.plan
-            .synth_chunk(self.chunk, self.out, self.coeffs, self.c)
+            .synth_chunk(self.chunk, self.out, self.by_m, self.c)
     }
 }
 
@@ -1105,9 +1052,328 @@ fn for_chunks(
     }
 }
 
-/// Fixed-order lane sum (pairwise), identical for every call.
-#[inline(always)]
-fn hsum(v: &[f64; W]) -> f64 {
-    ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
+/// $e^{im\phi_0}$ for m = 0..=l_max (None where φ0 = 0): one `sin_cos` per 16 m times a
+/// table of $e^{id\phi_0}$, d < 16, so the error stays at a few ulp.
+fn ring_phases(phi0: f64, l_max: usize) -> Option<Vec<Complex<f64>>> {
+    if phi0 == 0.0 {
+        return None;
+    }
+    let tw: Vec<Complex<f64>> = (0..M_CHUNK)
+        .map(|d| {
+            let (s, c) = (d as f64 * phi0).sin_cos();
+            Complex::new(c, s)
+        })
+        .collect();
+    let mut out = Vec::with_capacity(l_max + 1);
+    for m0 in (0..=l_max).step_by(M_CHUNK) {
+        let (s, c) = (m0 as f64 * phi0).sin_cos();
+        let base = Complex::new(c, s);
+        for d in 0..M_CHUNK.min(l_max + 1 - m0) {
+            out.push(base * tw[d]);
+        }
+    }
+    Some(out)
 }
 
+/// The coefficients (n, c) regrouped by order: for each m, (c_{l,m}) and (c_{l,−m}) for
+/// l = m..=l_max as [l − m][channel], then two degrees of zeros (read by the x² table).
+struct MMajor {
+    pos: Vec<f64>,
+    neg: Vec<f64>,
+    /// start of row m, m = 0..=l_max + 1
+    offs: Vec<usize>,
+}
+
+impl MMajor {
+    fn new(l_max: usize, c: usize, coeffs: &[f64]) -> Self {
+        let mut offs = Vec::with_capacity(l_max + 2);
+        let mut o = 0;
+        for m in 0..=l_max + 1 {
+            offs.push(o);
+            o += (l_max + 3).saturating_sub(m) * c;
+        }
+        let (mut pos, mut neg) = (vec![0.0; o], vec![0.0; o]);
+        for_tiles(l_max, |l, m| {
+            let base = l * (l + 1);
+            {
+                let i = offs[m] + (l - m) * c;
+                // (element loops: copy_from_slice calls memmove, slow for one channel)
+                for k in 0..c {
+                    pos[i + k] = coeffs[(base + m) * c + k];
+                }
+                if m > 0 {
+                    for k in 0..c {
+                        neg[i + k] = coeffs[(base - m) * c + k];
+                    }
+                }
+            }
+        });
+        MMajor { pos, neg, offs }
+    }
+
+    /// Row m: (positive, negative order), each [l − m][channel] for l = m..=l_max + 2.
+    fn row(&self, m: usize) -> (&[f64], &[f64]) {
+        let r = self.offs[m]..self.offs[m + 1];
+        (&self.pos[r.clone()], &self.neg[r])
+    }
+}
+
+/// `f(l, m)` for all 0 ≤ m ≤ l ≤ l_max in tiles of 64 × 64: the flat index (rows of l) and
+/// the by-order layouts (rows of m) are then both walked 64 contiguous values at a time.
+#[inline(always)]
+fn for_tiles(l_max: usize, mut f: impl FnMut(usize, usize)) {
+    const T: usize = 64;
+    for lb in (0..=l_max).step_by(T) {
+        let le = (lb + T).min(l_max + 1);
+        for mb in (0..le).step_by(T) {
+            for l in lb..le {
+                for m in mb..(mb + T).min(l + 1) {
+                    f(l, m);
+                }
+            }
+        }
+    }
+}
+
+/// Fixed-order sum of four lanes, identical for every call.
+#[inline(always)]
+fn hsum4(v: &[f64; 4]) -> f64 {
+    (v[0] + v[2]) + (v[1] + v[3])
+}
+
+/// The kernels above in AVX2 + FMA intrinsics, chosen at run time (LLVM turns the portable
+/// `[f64; 8]` loops into 128-bit operations with stack spills). Same operations in the same
+/// order, so the same bits.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::W;
+    use std::arch::x86_64::*;
+
+    /// Whether this CPU runs the kernels below.
+    pub fn available() -> bool {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+
+    /// [`super::synth_kernel`]: the two four-lane halves of the block share each broadcast.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`available`]).
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn synth<const CG: usize>(
+        rec: &[[f64; 8]],
+        coef: &[[[[f64; 4]; 4]; CG]],
+        t: &[f64; W],
+        k0: usize,
+        l0: &[f64; W],
+        l1: &[f64; W],
+        acc: &mut [[[f64; W]; 4]; CG],
+    ) {
+        let kmax = coef.len() - 1;
+        assert!(k0 <= kmax && rec.len() >= kmax);
+        const { assert!(W == 8) };
+        let cp = coef.as_ptr() as *const f64;
+        let rp = rec.as_ptr() as *const f64;
+        // SAFETY: every lane array holds W = 8 values; coef has kmax + 1 rows of 16 CG values
+        // and rec at least kmax rows of 8 (asserted above).
+        unsafe {
+            let (ta, tb) = (
+                _mm256_loadu_pd(t.as_ptr()),
+                _mm256_loadu_pd(t.as_ptr().add(4)),
+            );
+            let (mut p0a, mut p0b) = (
+                _mm256_loadu_pd(l0.as_ptr()),
+                _mm256_loadu_pd(l0.as_ptr().add(4)),
+            );
+            let (mut p1a, mut p1b) = (
+                _mm256_loadu_pd(l1.as_ptr()),
+                _mm256_loadu_pd(l1.as_ptr().add(4)),
+            );
+            let mut a = [[[_mm256_setzero_pd(); 2]; 4]; CG];
+            for g in 0..CG {
+                for q in 0..4 {
+                    a[g][q] = [
+                        _mm256_loadu_pd(acc[g][q].as_ptr()),
+                        _mm256_loadu_pd(acc[g][q].as_ptr().add(4)),
+                    ];
+                }
+            }
+            for k in k0..kmax {
+                let cf = cp.add(k * 16 * CG);
+                for g in 0..CG {
+                    for q in 0..4 {
+                        let c = _mm256_loadu_pd(cf.add((g * 4 + q) * 4));
+                        a[g][q][0] = _mm256_fmadd_pd(p0a, c, a[g][q][0]);
+                        a[g][q][1] = _mm256_fmadd_pd(p0b, c, a[g][q][1]);
+                    }
+                }
+                let r = rp.add(8 * k);
+                let (ra, rb) = (_mm256_loadu_pd(r), _mm256_loadu_pd(r.add(4)));
+                let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
+                let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
+                p1a = p0a;
+                p1b = p0b;
+                p0a = na;
+                p0b = nb;
+            }
+            let cf = cp.add(kmax * 16 * CG);
+            for g in 0..CG {
+                for q in 0..4 {
+                    let c = _mm256_loadu_pd(cf.add((g * 4 + q) * 4));
+                    _mm256_storeu_pd(acc[g][q].as_mut_ptr(), _mm256_fmadd_pd(p0a, c, a[g][q][0]));
+                    _mm256_storeu_pd(
+                        acc[g][q].as_mut_ptr().add(4),
+                        _mm256_fmadd_pd(p0b, c, a[g][q][1]),
+                    );
+                }
+            }
+        }
+    }
+
+    /// [`super::anal_kernel`] (W = 8: two halves, summed into the four-lane partials).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`available`]).
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn anal<const CG: usize>(
+        rec: &[[f64; 8]],
+        t: &[f64; W],
+        x: &[[[f64; W]; 4]; CG],
+        k0: usize,
+        l0: &[f64; W],
+        l1: &[f64; W],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let kmax = part.len() - 1;
+        assert!(k0 <= kmax && rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        let pp = part.as_mut_ptr() as *mut f64;
+        // SAFETY: all lane arrays hold W = 8 values; part has kmax + 1 rows of 16 CG values
+        // and rec at least kmax rows of 8 (asserted above).
+        unsafe {
+            let (ta, tb) = (
+                _mm256_loadu_pd(t.as_ptr()),
+                _mm256_loadu_pd(t.as_ptr().add(4)),
+            );
+            let (mut p0a, mut p0b) = (
+                _mm256_loadu_pd(l0.as_ptr()),
+                _mm256_loadu_pd(l0.as_ptr().add(4)),
+            );
+            let (mut p1a, mut p1b) = (
+                _mm256_loadu_pd(l1.as_ptr()),
+                _mm256_loadu_pd(l1.as_ptr().add(4)),
+            );
+            let mut xa = [[_mm256_setzero_pd(); 4]; CG];
+            let mut xb = [[_mm256_setzero_pd(); 4]; CG];
+            for g in 0..CG {
+                for q in 0..4 {
+                    xa[g][q] = _mm256_loadu_pd(x[g][q].as_ptr());
+                    xb[g][q] = _mm256_loadu_pd(x[g][q].as_ptr().add(4));
+                }
+            }
+            let mut k = k0;
+            loop {
+                let row = pp.add(k * 16 * CG);
+                for g in 0..CG {
+                    for q in 0..4 {
+                        let ptr = row.add((g * 4 + q) * 4);
+                        let v = _mm256_fmadd_pd(p0a, xa[g][q], _mm256_loadu_pd(ptr));
+                        _mm256_storeu_pd(ptr, _mm256_fmadd_pd(p0b, xb[g][q], v));
+                    }
+                }
+                if k == kmax {
+                    break;
+                }
+                let r = rp.add(8 * k);
+                let (ra, rb) = (_mm256_loadu_pd(r), _mm256_loadu_pd(r.add(4)));
+                let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
+                let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
+                p1a = p0a;
+                p1b = p0b;
+                p0a = na;
+                p0b = nb;
+                k += 1;
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod avx2 {
+    use super::W;
+    pub fn available() -> bool {
+        false
+    }
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn synth<const CG: usize>(
+        _: &[[f64; 8]],
+        _: &[[[[f64; 4]; 4]; CG]],
+        _: &[f64; W],
+        _: usize,
+        _: &[f64; W],
+        _: &[f64; W],
+        _: &mut [[[f64; W]; 4]; CG],
+    ) {
+        unreachable!()
+    }
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn anal<const CG: usize>(
+        _: &[[f64; 8]],
+        _: &[f64; W],
+        _: &[[[f64; W]; 4]; CG],
+        _: usize,
+        _: &[f64; W],
+        _: &[f64; W],
+        _: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        unreachable!()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    /// The AVX2 kernels and the portable ones give the same bits: synthesis and analysis, one
+    /// and five channels (channel groups 4 + 1), a grid with φ0 ≠ 0, and l_max = 300 on
+    /// Gauss–Legendre, whose polar rings run the scaled phase.
+    #[test]
+    fn simd_and_portable_kernels_agree_bit_for_bit() {
+        if !avx2::available() {
+            return;
+        }
+        let grids = [
+            (RingGrid::gauss_legendre(301, 602).unwrap(), 300),
+            (RingGrid::equirect(40, 80).unwrap(), 25),
+        ];
+        for (grid, l_max) in grids {
+            let mut fast = ShtPlan::new(grid, l_max, true).unwrap();
+            for c in [1, 5] {
+                let coeffs = data(fast.n_coeffs() * c, 7);
+                let samples = data(fast.grid().n_samples() * c, 11);
+                let mut out = [vec![0.0; samples.len()], vec![0.0; samples.len()]];
+                let mut back = [vec![0.0; coeffs.len()], vec![0.0; coeffs.len()]];
+                for (i, simd) in [true, false].into_iter().enumerate() {
+                    fast.simd = simd;
+                    fast.synthesis(&coeffs, &mut out[i], c, Threads::Count(1)).unwrap();
+                    fast.analysis(&samples, &mut back[i], c, Threads::Count(1)).unwrap();
+                }
+                fast.simd = true;
+                assert!(out[0].iter().zip(&out[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "synthesis, l_max {l_max}, c {c}");
+                assert!(back[0].iter().zip(&back[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "analysis, l_max {l_max}, c {c}");
+            }
+        }
+    }
+}
