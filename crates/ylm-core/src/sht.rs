@@ -674,6 +674,12 @@ impl ShtPlan {
         });
         // step 2: Legendre transforms per chunk of m
         let n_chunks = l_max / M_CHUNK + 1;
+        // each chunk writes its orders' coefficients straight into the flat index: the chunks'
+        // index sets l(l+1) ± m are disjoint, and a chunk's 16 m share cache lines
+        let out = SharedOut {
+            ptr: coeffs.as_mut_ptr(),
+            len: coeffs.len(),
+        };
         let column = |chunk: usize| {
             pulp::Arch::new().dispatch(AnalChunk {
                 plan: self,
@@ -681,46 +687,20 @@ impl ShtPlan {
                 g: &g,
                 per_r,
                 c,
+                out,
             })
         };
-        let columns: Vec<Vec<f64>> = if threads.resolve() <= 1 {
-            (0..n_chunks).map(column).collect()
+        if threads.resolve() <= 1 {
+            (0..n_chunks).for_each(column);
         } else {
-            install(threads, || {
-                (0..n_chunks).into_par_iter().map(column).collect()
-            })
-        };
-        // scatter the columns into the flat index l(l+1) ± m in one sequential pass over it
-        let mut starts = vec![(0usize, 0usize); l_max + 1];
-        for (chunk, _) in columns.iter().enumerate() {
-            let mut pos = 0;
-            for m in chunk * M_CHUNK..((chunk + 1) * M_CHUNK).min(l_max + 1) {
-                starts[m] = (pos, (l_max + 1 - m) * c);
-                pos += 2 * (l_max + 1 - m) * c;
-            }
+            install(threads, || (0..n_chunks).into_par_iter().for_each(column));
         }
-        for_tiles(l_max, |l, m| {
-            let base = l * (l + 1);
-            {
-                let col = &columns[m / M_CHUNK];
-                let (st, len) = starts[m];
-                let i = st + (l - m) * c;
-                for k in 0..c {
-                    coeffs[(base + m) * c + k] = col[i + k];
-                }
-                if m > 0 {
-                    for k in 0..c {
-                        coeffs[(base - m) * c + k] = col[len + i + k];
-                    }
-                }
-            }
-        });
         Ok(())
     }
 
-    /// Step 2 of analysis for the columns m0..m0+16: (cre, cim) per m, concatenated.
+    /// Step 2 of analysis for the columns m0..m0+16, written into `coeffs`.
     #[inline(always)]
-    fn anal_chunk(&self, chunk: usize, g: &[f64], per_r: usize, c: usize) -> Vec<f64> {
+    fn anal_chunk(&self, chunk: usize, g: &[f64], per_r: usize, c: usize, coeffs: SharedOut) {
         let l_max = self.l_max;
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(l_max + 1);
@@ -733,9 +713,9 @@ impl ShtPlan {
                 self.advance_seeds(sd, bi * W, m);
             }
             let len = (l_max + 1 - m) * c;
-            let start = out.len();
-            out.resize(start + 2 * len, 0.0);
-            let (cre, cim) = out[start..].split_at_mut(len);
+            out.clear();
+            out.resize(2 * len, 0.0);
+            let (cre, cim) = out.split_at_mut(len);
             let mut ch0 = 0;
             while ch0 < c {
                 let cg = (c - ch0).min(4);
@@ -747,8 +727,18 @@ impl ShtPlan {
                 }
                 ch0 += cg;
             }
+            for l in m..=l_max {
+                let (base, i) = (l * (l + 1), (l - m) * c);
+                for k in 0..c {
+                    // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
+                    unsafe { coeffs.write((base + m) * c + k, cre[i + k]) };
+                    if m > 0 {
+                        // SAFETY: as above.
+                        unsafe { coeffs.write((base - m) * c + k, cim[i + k]) };
+                    }
+                }
+            }
         }
-        out
     }
 
     /// Column m of analysis for the channels ch0..ch0+CG: sums over all ring pairs into
@@ -1020,13 +1010,40 @@ struct AnalChunk<'a> {
     g: &'a [f64],
     per_r: usize,
     c: usize,
+    out: SharedOut,
 }
 
 impl pulp::WithSimd for AnalChunk<'_> {
-    type Output = Vec<f64>;
+    type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f64> {
-        self.plan.anal_chunk(self.chunk, self.g, self.per_r, self.c)
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.plan
+            .anal_chunk(self.chunk, self.g, self.per_r, self.c, self.out)
+    }
+}
+
+/// The output coefficients (n, c), written by the analysis chunks in parallel. Chunk j
+/// writes only the entries l(l+1) ± m of its own orders m ∈ 16j..16j+16, so no two tasks
+/// write the same element.
+#[derive(Clone, Copy)]
+struct SharedOut {
+    ptr: *mut f64,
+    len: usize,
+}
+
+// SAFETY: the pointer is only written through `write`, at indices that one task owns (see
+// the type's docs); the borrow of the slice it came from outlives the tasks.
+unsafe impl Send for SharedOut {}
+unsafe impl Sync for SharedOut {}
+
+impl SharedOut {
+    /// # Safety
+    /// No other task may read or write index `i` concurrently.
+    #[inline(always)]
+    unsafe fn write(self, i: usize, v: f64) {
+        assert!(i < self.len);
+        // SAFETY: in bounds (asserted); exclusive by the caller's contract.
+        unsafe { *self.ptr.add(i) = v };
     }
 }
 
