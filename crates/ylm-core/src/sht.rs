@@ -1171,6 +1171,14 @@ mod avx2 {
         is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
     }
 
+    /// The W = 8 lanes of `v` as two ymm halves.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn halves(v: &[f64; W]) -> (__m256d, __m256d) {
+        // SAFETY: `v` holds 8 values; loadu has no alignment needs.
+        unsafe { (_mm256_loadu_pd(v.as_ptr()), _mm256_loadu_pd(v.as_ptr().add(4))) }
+    }
+
     /// [`super::synth_kernel`]: the two four-lane halves of the block share each broadcast.
     ///
     /// # Safety
@@ -1194,18 +1202,9 @@ mod avx2 {
         // SAFETY: every lane array holds W = 8 values; coef has kmax + 1 rows of 16 CG values
         // and rec at least kmax rows of 8 (asserted above).
         unsafe {
-            let (ta, tb) = (
-                _mm256_loadu_pd(t.as_ptr()),
-                _mm256_loadu_pd(t.as_ptr().add(4)),
-            );
-            let (mut p0a, mut p0b) = (
-                _mm256_loadu_pd(l0.as_ptr()),
-                _mm256_loadu_pd(l0.as_ptr().add(4)),
-            );
-            let (mut p1a, mut p1b) = (
-                _mm256_loadu_pd(l1.as_ptr()),
-                _mm256_loadu_pd(l1.as_ptr().add(4)),
-            );
+            let (ta, tb) = halves(t);
+            let (mut p0a, mut p0b) = halves(l0);
+            let (mut p1a, mut p1b) = halves(l1);
             let mut a = [[[_mm256_setzero_pd(); 2]; 4]; CG];
             for g in 0..CG {
                 for q in 0..4 {
@@ -1270,18 +1269,9 @@ mod avx2 {
         // SAFETY: all lane arrays hold W = 8 values; part has kmax + 1 rows of 16 CG values
         // and rec at least kmax rows of 8 (asserted above).
         unsafe {
-            let (ta, tb) = (
-                _mm256_loadu_pd(t.as_ptr()),
-                _mm256_loadu_pd(t.as_ptr().add(4)),
-            );
-            let (mut p0a, mut p0b) = (
-                _mm256_loadu_pd(l0.as_ptr()),
-                _mm256_loadu_pd(l0.as_ptr().add(4)),
-            );
-            let (mut p1a, mut p1b) = (
-                _mm256_loadu_pd(l1.as_ptr()),
-                _mm256_loadu_pd(l1.as_ptr().add(4)),
-            );
+            let (ta, tb) = halves(t);
+            let (mut p0a, mut p0b) = halves(l0);
+            let (mut p1a, mut p1b) = halves(l1);
             let mut xa = [[_mm256_setzero_pd(); 4]; CG];
             let mut xb = [[_mm256_setzero_pd(); 4]; CG];
             for g in 0..CG {
