@@ -448,11 +448,9 @@ impl ShtPlan {
         }
         let lam0 = self.sq.sq[2 * m + 3];
         for (bi, sd) in seeds.iter().enumerate() {
-            let b0 = bi * W;
-            let b1 = (b0 + W).min(self.pairs.len());
-            if m > self.mlim[b0..b1].iter().copied().max().unwrap_or(0) {
+            let Some((b0, b1)) = self.active_block(bi, m) else {
                 continue;
-            }
+            };
             let (z, t) = self.lanes_zt(b0);
             let mut acc = [[[0.0f64; W]; 4]; CG];
             let start = if sd.iter().all(|s| s.exp == 0) {
@@ -493,6 +491,14 @@ impl ShtPlan {
                 }
             }
         }
+    }
+
+    /// The pairs b0..b1 of block `bi`, or None where order m is past all their m limits.
+    #[inline(always)]
+    fn active_block(&self, bi: usize, m: usize) -> Option<(usize, usize)> {
+        let b0 = bi * W;
+        let b1 = (b0 + W).min(self.pairs.len());
+        (m <= self.mlim[b0..b1].iter().copied().max().unwrap_or(0)).then_some((b0, b1))
     }
 
     /// z = cos θ of the north rings of block `b0..b0+W` and t = z² (zero past the last pair).
@@ -762,11 +768,9 @@ impl ShtPlan {
         let mut part = vec![[[[0.0f64; 4]; 4]; CG]; col.kmax + 1];
         let lam0 = self.sq.sq[2 * m + 3];
         for (bi, sd) in seeds.iter().enumerate() {
-            let b0 = bi * W;
-            let b1 = (b0 + W).min(self.pairs.len());
-            if m > self.mlim[b0..b1].iter().copied().max().unwrap_or(0) {
+            let Some((b0, b1)) = self.active_block(bi, m) else {
                 continue;
-            }
+            };
             let (z, t) = self.lanes_zt(b0);
             // inputs [channel][q][w]: q = 0, 1 north + south (re, im); 2, 3 z (north − south)
             let mut x = [[[0.0f64; W]; 4]; CG];
