@@ -18,6 +18,7 @@ pub mod convention;
 pub mod convolution;
 pub mod envmap;
 pub mod error;
+mod fft;
 pub mod grid;
 pub mod index;
 pub mod legendre;

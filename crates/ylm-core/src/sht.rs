@@ -67,8 +67,8 @@ use crate::grid::RingGrid;
 use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
-use realfft::num_complex::Complex;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use crate::fft::{Planner, RealFft};
+use rustfft::num_complex::Complex;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -97,8 +97,8 @@ pub struct ShtPlan {
     rho: Vec<f64>,
     seed_ratio: Vec<f64>,
     sq: SqrtTables,
-    r2c: HashMap<usize, Arc<dyn RealToComplex<f64>>>,
-    c2r: HashMap<usize, Arc<dyn ComplexToReal<f64>>>,
+    /// one real FFT plan per ring length
+    ffts: HashMap<usize, Arc<RealFft>>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
 }
@@ -197,12 +197,11 @@ impl ShtPlan {
                 }
             }
         }
-        let mut planner = RealFftPlanner::<f64>::new();
-        let mut r2c = HashMap::new();
-        let mut c2r = HashMap::new();
+        let mut planner = Planner::new();
+        let mut ffts = HashMap::new();
         for &n in &grid.n_phi {
-            r2c.entry(n).or_insert_with(|| planner.plan_fft_forward(n));
-            c2r.entry(n).or_insert_with(|| planner.plan_fft_inverse(n));
+            ffts.entry(n)
+                .or_insert_with(|| Arc::new(RealFft::new(n, &mut planner)));
         }
         Ok(ShtPlan {
             sq: SqrtTables::new(l_max + 2),
@@ -215,8 +214,7 @@ impl ShtPlan {
             checkpoints,
             rho,
             seed_ratio,
-            r2c,
-            c2r,
+            ffts,
             simd: avx2::available(),
         })
     }
@@ -532,8 +530,11 @@ impl ShtPlan {
             let rings = r0..(r0 + RG).min(nr);
             let mut specs: Vec<Vec<Complex<f64>>> = rings
                 .clone()
-                .map(|r| self.c2r[&self.grid.n_phi[r]].make_input_vec())
+                .map(|r| vec![Complex::new(0.0, 0.0); self.grid.n_phi[r] / 2 + 1])
                 .collect();
+            let nmax = rings.clone().map(|r| self.grid.n_phi[r]).max().unwrap_or(0);
+            let mut buf = vec![0.0; nmax];
+            let mut scratch = vec![Complex::new(0.0, 0.0); rings.clone().map(|r| self.ffts[&self.grid.n_phi[r]].scratch_len()).max().unwrap_or(0)];
             let phases: Vec<Option<Vec<Complex<f64>>>> = rings
                 .clone()
                 .map(|r| ring_phases(self.grid.phi0[r], l_max))
@@ -577,10 +578,8 @@ impl ShtPlan {
                 let mut pos = 0;
                 for (i, r) in rings.clone().enumerate() {
                     let n = self.grid.n_phi[r];
-                    let fft = &self.c2r[&n];
-                    let mut buf = fft.make_output_vec();
-                    let mut scratch = fft.make_scratch_vec();
-                    let _ = fft.process_with_scratch(&mut specs[i], &mut buf, &mut scratch);
+                    let buf = &mut buf[..n];
+                    self.ffts[&n].inverse(&specs[i], buf, &mut scratch);
                     for (j, v) in buf.iter().enumerate() {
                         out[(pos + j) * c + k] = *v;
                     }
@@ -640,10 +639,10 @@ impl ShtPlan {
         for_chunks(threads, &mut g, per_r, |r, out| {
             {
                 let n = self.grid.n_phi[r];
-                let fft = &self.r2c[&n];
-                let mut inp = fft.make_input_vec();
-                let mut spec = fft.make_output_vec();
-                let mut scratch = fft.make_scratch_vec();
+                let fft = &self.ffts[&n];
+                let mut inp = vec![0.0; n];
+                let mut spec = vec![Complex::new(0.0, 0.0); n / 2 + 1];
+                let mut scratch = vec![Complex::new(0.0, 0.0); fft.scratch_len()];
                 let off = self.grid.offset(r);
                 let wr = if weighted { self.grid.weights[r] } else { 1.0 };
                 let phases = ring_phases(self.grid.phi0[r], l_max);
@@ -651,7 +650,7 @@ impl ShtPlan {
                     for (j, v) in inp.iter_mut().enumerate() {
                         *v = samples[(off + j) * c + k];
                     }
-                    let _ = fft.process_with_scratch(&mut inp, &mut spec, &mut scratch);
+                    fft.forward(&inp, &mut spec, &mut scratch);
                     // b = m mod n, kept by increments (a division per m costs more than the rest)
                     let mut b = 0;
                     for m in 0..=l_max {
