@@ -70,7 +70,6 @@ use rayon::prelude::*;
 use crate::fft::{Planner, RealFft};
 use rustfft::num_complex::Complex;
 use std::collections::HashMap;
-use std::sync::Arc;
 
 /// SIMD lanes: ring pairs processed together.
 const W: usize = 8;
@@ -98,7 +97,7 @@ pub struct ShtPlan {
     seed_ratio: Vec<f64>,
     sq: SqrtTables,
     /// one real FFT plan per ring length
-    ffts: HashMap<usize, Arc<RealFft>>,
+    ffts: HashMap<usize, RealFft>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
 }
@@ -200,8 +199,7 @@ impl ShtPlan {
         let mut planner = Planner::new();
         let mut ffts = HashMap::new();
         for &n in &grid.n_phi {
-            ffts.entry(n)
-                .or_insert_with(|| Arc::new(RealFft::new(n, &mut planner)));
+            ffts.entry(n).or_insert_with(|| RealFft::new(n, &mut planner));
         }
         Ok(ShtPlan {
             sq: SqrtTables::new(l_max + 2),
@@ -534,7 +532,12 @@ impl ShtPlan {
                 .collect();
             let nmax = rings.clone().map(|r| self.grid.n_phi[r]).max().unwrap_or(0);
             let mut buf = vec![0.0; nmax];
-            let mut scratch = vec![Complex::new(0.0, 0.0); rings.clone().map(|r| self.ffts[&self.grid.n_phi[r]].scratch_len()).max().unwrap_or(0)];
+            let scratch_len = rings
+                .clone()
+                .map(|r| self.ffts[&self.grid.n_phi[r]].scratch_len())
+                .max()
+                .unwrap_or(0);
+            let mut scratch = vec![Complex::new(0.0, 0.0); scratch_len];
             let phases: Vec<Option<Vec<Complex<f64>>>> = rings
                 .clone()
                 .map(|r| ring_phases(self.grid.phi0[r], l_max))
