@@ -412,6 +412,7 @@ impl RealFft {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_data::data;
 
     /// The DFT by its definition, in f64 with exact twiddle angles (2π·(jk mod n)/n).
     fn naive(x: &[C64], sign: f64) -> Vec<C64> {
@@ -429,15 +430,6 @@ mod tests {
             .collect()
     }
 
-    fn data(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
 
     fn max_err(a: &[C64], b: &[C64]) -> f64 {
         let scale = b.iter().map(|v| v.norm()).fold(0.0, f64::max);

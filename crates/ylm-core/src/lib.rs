@@ -19,6 +19,8 @@ pub mod convolution;
 pub mod envmap;
 pub mod error;
 mod fft;
+#[cfg(test)]
+mod test_data;
 pub mod grid;
 pub mod index;
 pub mod legendre;

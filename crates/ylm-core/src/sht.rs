@@ -1348,16 +1348,8 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_data::data;
 
-    fn data(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
 
     /// The AVX2 kernels and the portable ones give the same bits: synthesis and analysis, one
     /// and five channels (channel groups 4 + 1), a grid with φ0 ≠ 0, and l_max = 300 on
