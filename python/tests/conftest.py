@@ -1,4 +1,4 @@
-"""Shared test helpers and named tolerances (see crates/ylm-core/tests/tolerance/mod.rs)."""
+"""Shared test helpers and named tolerances (see crates/ylm-core/tests/maths/tolerance.rs)."""
 
 import numpy as np
 import pytest

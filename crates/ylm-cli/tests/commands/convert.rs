@@ -9,11 +9,7 @@
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn ylm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ylm"))
-}
+use crate::common::ylm;
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("ylm-convert-test-{}-{name}", std::process::id()));

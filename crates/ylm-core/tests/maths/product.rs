@@ -3,7 +3,7 @@
 //! separation of variables), known values and symmetries, the Gaunt product against the
 //! grid product (synthesis · synthesis → analysis), the product matrix, and `dot`.
 
-mod tolerance;
+use crate::tolerance;
 
 use std::f64::consts::PI;
 use ylm_core::grid::RingGrid;

@@ -6,10 +6,7 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use ylm_io::npy::NpyData;
-
-fn ylm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ylm"))
-}
+use crate::common::ylm;
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("ylm-cli-prt-{}-{name}", std::process::id()));

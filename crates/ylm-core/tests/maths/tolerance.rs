@@ -1,5 +1,4 @@
 //! Named tolerances of the Rust tests (see python/tests/conftest.py for the Python side).
-#![allow(dead_code)]
 
 /// Rounding of a handful of f64 operations on O(1) values.
 pub const F64_CLOSED_FORM: f64 = 1e-14;

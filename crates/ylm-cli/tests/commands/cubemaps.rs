@@ -7,13 +7,9 @@
 //! agrees to its pixelisation. `--handedness left` mirrors (m < 0 terms change sign).
 
 use std::path::Path;
-use std::process::Command;
 use ylm_core::envmap::{texels, Layout};
 use ylm_io::Image;
-
-fn ylm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ylm"))
-}
+use crate::common::ylm;
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("ylm-cube-test-{}", std::process::id()));

@@ -1,11 +1,7 @@
 //! The `ylm` binary end to end: `ylm approx` output against an independent computation
 //! written here (hat functions, Simpson's rule, the Thomas algorithm), and bad input.
 
-use std::process::Command;
-
-fn ylm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ylm"))
-}
+use crate::common::ylm;
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("ylm-cli-test-{}", std::process::id()));

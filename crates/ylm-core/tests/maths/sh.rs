@@ -1,10 +1,9 @@
 //! Tests of real SH evaluation against oracles: closed forms, quadrature orthonormality,
 //! the addition theorem, finite differences, the scaled recurrence, and thread invariance.
 
-mod tolerance;
 use proptest::prelude::*;
 use std::f64::consts::PI;
-use tolerance::*;
+use crate::tolerance::*;
 use ylm_core::legendre::plm_column;
 use ylm_core::quadrature::gauss_legendre;
 use ylm_core::{count, index, CoreError, ShEval, Threads};
