@@ -15,13 +15,7 @@ use ylm_core::{ShEval, Threads};
 const T: Threads = Threads::Count(2);
 
 fn coeffs(l_max: usize, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..(l_max + 1) * (l_max + 1))
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        })
-        .collect()
+    crate::common::coeffs(l_max, 1, seed)
 }
 
 /// Draw Σ c y at every texel centre of a layout (one channel).

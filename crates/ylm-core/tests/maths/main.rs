@@ -3,6 +3,7 @@
 //! not once per file.
 
 mod basis;
+mod common;
 mod envmap;
 mod product;
 mod rotation;

@@ -3,6 +3,7 @@
 //! separation of variables), known values and symmetries, the Gaunt product against the
 //! grid product (synthesis · synthesis → analysis), the product matrix, and `dot`.
 
+use crate::common::uniform as coeffs;
 use crate::tolerance;
 
 use std::f64::consts::PI;
@@ -15,16 +16,6 @@ const T1: Threads = Threads::Count(1);
 /// Gaunt vs brute force and vs the grid product: both are exact quadratures of O(1)
 /// values, so they agree to a few ulps times the number of terms.
 const EXACT: f64 = 1e-13;
-
-fn coeffs(n: usize, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        })
-        .collect()
-}
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());

@@ -4,19 +4,10 @@
 
 use ylm_core::grid::{GridKind, RingGrid};
 use ylm_core::sht::ShtPlan;
+use crate::common::coeffs;
 use ylm_core::{ShEval, Threads};
 
 const T1: Threads = Threads::Count(1);
-
-fn coeffs(l_max: usize, c: usize, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..(l_max + 1) * (l_max + 1) * c)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        })
-        .collect()
-}
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
