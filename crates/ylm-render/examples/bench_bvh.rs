@@ -1,12 +1,21 @@
 //! BVH ray-casting benchmark: shadow (any-hit) and closest-hit rays from every vertex of a
 //! mesh, offset `1e-4 × bbox diagonal` along the angle-weighted normal, in the Fibonacci
-//! directions of 128 points that lie in the normal's upper hemisphere (about 64 per vertex),
+//! directions of 128 points (or `$BENCH_BVH_DIRS`) that lie in the normal's upper
+//! hemisphere (about 64 per vertex),
 //! `t_max = ∞`; single thread; median of 5 runs.
 //!
-//! `cargo run --release -p ylm-render --example bench_bvh -- MESH`
+//! The same shadow rays are also cast as packets ([`Bvh::occluded_packet`]): per vertex,
+//! the 128 directions in [`coherent_order`], eight at a time, the lanes below the tangent
+//! plane inactive.
+//!
+//! `cargo run --release -p ylm-render --example bench_bvh -- MESH [RAYS.f64]`
+//!
+//! With a second argument the rays are also written there as raw little-endian `f64`,
+//! shape (R, 6) = (origin, direction) per row, so that `bench/bench_bvh_embree.py` can time
+//! Embree on exactly the same rays.
 
 use std::time::Instant;
-use ylm_render::bvh::Bvh;
+use ylm_render::bvh::{coherent_order, Bvh, PACKET};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -21,7 +30,8 @@ fn main() {
     let build = t.elapsed().as_secs_f64();
     let (normals, _, _) = mesh.angle_weighted_normals();
     let eps = 1e-4 * mesh.diagonal();
-    let dirs: Vec<[f64; 3]> = ylm_core::grid::fibonacci(128).chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let n_dirs: usize = std::env::var("BENCH_BVH_DIRS").ok().and_then(|v| v.parse().ok()).unwrap_or(128);
+    let dirs: Vec<[f64; 3]> = ylm_core::grid::fibonacci(n_dirs).chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
     let mut rays: Vec<([f64; 3], [f64; 3])> = Vec::new();
     for (p, n) in mesh.positions.iter().zip(&normals) {
         let o = [0, 1, 2].map(|c| p[c] + eps * n[c]);
@@ -30,6 +40,10 @@ fn main() {
                 rays.push((o, *w));
             }
         }
+    }
+    if let Some(out) = std::env::args().nth(2) {
+        let bytes: Vec<u8> = rays.iter().flat_map(|(o, d)| o.iter().chain(d).flat_map(|x| x.to_le_bytes())).collect();
+        std::fs::write(&out, bytes).expect("writing the rays");
     }
     println!(
         "{path}: {} triangles, {} nodes, build {:.1} ms, {} rays",
@@ -46,6 +60,33 @@ fn main() {
         times.push(t.elapsed().as_secs_f64());
     }
     let occ = rays.len() as f64 / median(times) / 1e6;
+    // Packets: per vertex, the directions in coherent order, eight at a time.
+    let order = coherent_order(&dirs);
+    let origins: Vec<[f64; 3]> =
+        mesh.positions.iter().zip(&normals).map(|(p, n)| [0, 1, 2].map(|c| p[c] + eps * n[c])).collect();
+    let mut times = Vec::new();
+    let (mut n_packet_rays, mut n_packet_occ) = (0usize, 0usize);
+    for _ in 0..5 {
+        let t = Instant::now();
+        (n_packet_rays, n_packet_occ) = (0, 0);
+        for (o, n) in origins.iter().zip(&normals) {
+            for chunk in order.chunks(PACKET) {
+                let mut d = [[0.0; 3]; PACKET];
+                let mut active = 0u8;
+                for (k, &i) in chunk.iter().enumerate() {
+                    let w = dirs[i as usize];
+                    d[k] = w;
+                    if n[0] * w[0] + n[1] * w[1] + n[2] * w[2] > 0.0 {
+                        active |= 1 << k;
+                    }
+                }
+                n_packet_rays += active.count_ones() as usize;
+                n_packet_occ += bvh.occluded_packet(*o, &d, active, f64::INFINITY).count_ones() as usize;
+            }
+        }
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let packet = n_packet_rays as f64 / median(times) / 1e6;
     let mut times = Vec::new();
     let mut t_sum = 0.0;
     let mut n_hit = 0;
@@ -63,5 +104,6 @@ fn main() {
     }
     let hit = rays.len() as f64 / median(times) / 1e6;
     println!("occluded:  {occ:.3} Mrays/s ({n_occ} occluded)");
+    println!("packets:   {packet:.3} Mrays/s ({n_packet_occ} occluded of {n_packet_rays})");
     println!("intersect: {hit:.3} Mrays/s ({n_hit} hits, sum t = {t_sum:.9e})");
 }

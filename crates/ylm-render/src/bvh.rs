@@ -57,6 +57,23 @@
 //! box is hit and stops at the first hit found; [`Bvh::intersect`] visits the children
 //! hit, nearest entry distance first, and skips entries beyond the closest hit so far.
 //!
+//! # Packets of rays from one origin
+//!
+//! A PRT bake casts hundreds of shadow rays from each vertex. [`Bvh::occluded_packet`]
+//! traverses [`PACKET`] such rays together (\[6\]): a node is read once for the packet, and
+//! its four boxes are tested against the eight rays in 8-wide SIMD (AVX2, chosen at run
+//! time). Sharing the origin makes the box test cheaper still: the plane offsets
+//! $b - o$ are the same for every ray, so only the products with $1/d$ are per ray, and
+//! the planes met first are chosen per ray by the sign of $1/d_c$. The lower planes always
+//! take the origin rounded up and the upper planes the origin rounded down, which is the
+//! single-ray rounding whatever the sign, so each ray's box mask is the one
+//! [`Bvh::occluded`] computes, bit for bit. Triangles are tested per ray with the same
+//! Möller–Trumbore arithmetic, the origin's terms $\mathbf s = \mathbf o - \mathbf p_0$,
+//! $\mathbf q = \mathbf s \times \mathbf e_1$ and $\mathbf e_2 \cdot \mathbf q$ computed once
+//! per triangle, so every answer equals [`Bvh::occluded`]'s for that ray. A packet pays
+//! for its lanes' union of nodes; it pays off when its directions are close, as
+//! [`coherent_order`] arranges.
+//!
 //! # References
 //! 1. M. Pharr, W. Jakob, G. Humphreys, *Physically Based Rendering*, 4th ed. (pbrt-v4),
 //!    §7.3 "Bounding volume hierarchies" and §6.8 "Managing rounding error".
@@ -68,11 +85,15 @@
 //!    traversal using multi-branching BVHs", IEEE Symposium on Interactive Ray Tracing 2008.
 //! 5. I. Wald, S. Woop, C. Benthin, G. S. Johnson, M. Ernst, "Embree: a kernel framework
 //!    for efficient CPU ray tracing", ACM Transactions on Graphics 33(4) (2014) 143.
+//! 6. I. Wald, P. Slusallek, C. Benthin, M. Wagner, "Interactive rendering with coherent
+//!    ray tracing", Computer Graphics Forum 20(3) (2001) 153–165 (ray packets).
 
 use crate::error::RenderError;
 
 /// Number of SAH bins per split.
 pub const N_BINS: usize = 16;
+/// Rays in a packet of [`Bvh::occluded_packet`].
+pub const PACKET: usize = 8;
 /// Most triangles in a leaf (except at [`MAX_DEPTH`]).
 pub const MAX_LEAF: usize = 4;
 /// Deepest node; nodes there are leaves whatever their size.
@@ -424,6 +445,153 @@ impl Bvh {
         hit
     }
 
+    /// Any-hit for up to [`PACKET`] rays from one origin: bit `k` of the result is set when
+    /// ray $\mathbf o + t\,\mathbf d_k$ is active (bit `k` of `active`) and hits a triangle
+    /// for $0 < t < t_{max}$. Each bit equals [`Bvh::occluded`] for that ray (see the module
+    /// docs, "Packets"); inactive lanes are 0 and their directions are not read.
+    ///
+    /// # Shapes
+    /// `dirs`: (8, 3) `f64`, any length, not necessarily unit.
+    #[inline]
+    pub fn occluded_packet(&self, origin: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> u8 {
+        if self.nodes.is_empty() || self.tris.is_empty() || active == 0 {
+            return 0;
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            // The f32 range conditions of `traverse`, for every active lane.
+            let fits = (0..3).all(|c| origin[c].abs() < 1e30)
+                && (0..PACKET).filter(|k| active >> k & 1 == 1).all(|k| {
+                    (0..3).all(|c| {
+                        let inv = 1.0 / dirs[k][c];
+                        inv.is_infinite() || (inv.abs() > 1e-30 && inv.abs() < 1e30)
+                    })
+                });
+            if fits && std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is present (checked just above).
+                return unsafe { self.occluded_packet_avx2(origin, dirs, active, t_max) };
+            }
+        }
+        let mut hit = 0u8;
+        for k in 0..PACKET {
+            if active >> k & 1 == 1 && self.occluded(origin, dirs[k], t_max) {
+                hit |= 1 << k;
+            }
+        }
+        hit
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn occluded_packet_avx2(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> u8 {
+        use std::arch::x86_64::*;
+        let mut inv = [[0.0f32; PACKET]; 3];
+        for k in 0..PACKET {
+            for c in 0..3 {
+                inv[c][k] = if active >> k & 1 == 1 { (1.0 / dirs[k][c]) as f32 } else { 1.0 };
+            }
+        }
+        // Per axis, when every active lane has the same sign of 1/d_c: the indices (into
+        // the node's planes) of the planes met first and last.
+        let planes: [Option<(usize, usize)>; 3] = std::array::from_fn(|c| {
+            let neg = (0..PACKET).filter(|k| active >> k & 1 == 1).filter(|&k| inv[c][k] < 0.0).count();
+            if neg == 0 {
+                Some((c, 3 + c))
+            } else if neg == active.count_ones() as usize {
+                Some((3 + c, c))
+            } else {
+                None
+            }
+        });
+        let inv = inv.map(|v| _mm256_loadu_ps(v.as_ptr()));
+        let (o_up, o_down) = (o.map(f32_up), o.map(f32_down));
+        let slack = _mm256_set1_ps(SLAB_SLACK);
+        let t_hi = _mm256_set1_ps(f32_up(t_max) * SLAB_SLACK);
+        let tiny = _mm256_set1_ps(f32::MIN_POSITIVE);
+        // Lanes whose rays are known to be occluded.
+        let mut done = 0u8;
+        let test_leaf = |tris: &[Tri], mut lanes: u8, done: &mut u8| {
+            for tri in tris {
+                let mut shared: Option<([f64; 3], [f64; 3], f64)> = None;
+                let mut m = lanes;
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (s, q, tq) = *shared.get_or_insert_with(|| {
+                        let s = sub(o, tri.p0);
+                        let q = cross(s, tri.e1);
+                        (s, q, dot(tri.e2, q))
+                    });
+                    if intersect_tri_from(tri, s, q, tq, dirs[k], t_max) {
+                        *done |= 1 << k;
+                        lanes &= !(1 << k);
+                    }
+                }
+                if lanes == 0 {
+                    return;
+                }
+            }
+        };
+        let mut stack = [(0u32, 0u8); 3 * MAX_DEPTH + 8];
+        stack[0] = (0, active);
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, entered) = stack[sp];
+            let n = &self.nodes[ni as usize];
+            // Plane offsets b - o of the four children, 4-wide: lower planes with the
+            // origin rounded up, upper planes with it rounded down (the single-ray rounding
+            // for either sign of d_c).
+            let mut diff = [[0.0f32; 4]; 6];
+            for c in 0..3 {
+                _mm_storeu_ps(diff[c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[c].as_ptr()), _mm_set1_ps(o_up[c])));
+                _mm_storeu_ps(diff[3 + c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[3 + c].as_ptr()), _mm_set1_ps(o_down[c])));
+            }
+            for k in 0..4 {
+                let live = entered & !done;
+                if live == 0 {
+                    break;
+                }
+                if n.child[k] == EMPTY {
+                    continue;
+                }
+                let mut t0 = _mm256_setzero_ps();
+                let mut t1 = t_hi;
+                for c in 0..3 {
+                    let (near, far) = if let Some((i, j)) = planes[c] {
+                        // Every lane has the same sign of d_c: planes met first and last.
+                        (_mm256_mul_ps(_mm256_broadcast_ss(&diff[i][k]), inv[c]), _mm256_mul_ps(_mm256_broadcast_ss(&diff[j][k]), inv[c]))
+                    } else {
+                        let lo = _mm256_mul_ps(_mm256_broadcast_ss(&diff[c][k]), inv[c]);
+                        let hi = _mm256_mul_ps(_mm256_broadcast_ss(&diff[3 + c][k]), inv[c]);
+                        // Sign bit of 1/d_c set: the upper plane is met first.
+                        (_mm256_blendv_ps(lo, hi, inv[c]), _mm256_blendv_ps(hi, lo, inv[c]))
+                    };
+                    let far = _mm256_mul_ps(far, slack);
+                    // max/min return the second operand on NaN: the interval stays.
+                    t0 = _mm256_max_ps(near, t0);
+                    t1 = _mm256_min_ps(far, t1);
+                }
+                let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, _mm256_add_ps(t1, tiny))) as u8 & live;
+                if hit == 0 {
+                    continue;
+                }
+                let cnt = n.count[k];
+                if cnt > 0 {
+                    let s = n.child[k] as usize;
+                    test_leaf(&self.tris[s..s + cnt as usize], hit, &mut done);
+                    if done == active {
+                        return done;
+                    }
+                } else {
+                    stack[sp] = (n.child[k], hit);
+                    sp += 1;
+                }
+            }
+        }
+        done
+    }
+
     /// The closest hit of the ray $\mathbf o + t\mathbf d$, $0 < t < t_{max}$, if any.
     #[inline]
     pub fn intersect(&self, origin: [f64; 3], dir: [f64; 3], t_max: f64) -> Option<Hit> {
@@ -632,6 +800,56 @@ fn intersect_tri(tri: &Tri, o: [f64; 3], d: [f64; 3], t_max: f64) -> Option<(f64
     }
     let t = dot(tri.e2, q) * inv;
     (t > 0.0 && t < t_max).then_some((t, u, v))
+}
+
+/// [`intersect_tri`]'s hit test with the origin's terms precomputed: `s` $= \mathbf o -
+/// \mathbf p_0$, `q` $= \mathbf s \times \mathbf e_1$, `tq` $= \mathbf e_2 \cdot \mathbf q$.
+/// The same operations in the same order, so the same answer bit for bit.
+#[inline(always)]
+fn intersect_tri_from(tri: &Tri, s: [f64; 3], q: [f64; 3], tq: f64, d: [f64; 3], t_max: f64) -> bool {
+    let p = cross(d, tri.e2);
+    let det = dot(tri.e1, p);
+    if det == 0.0 || !det.is_finite() {
+        return false;
+    }
+    let inv = 1.0 / det;
+    let u = dot(s, p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let v = dot(d, q) * inv;
+    if !(v >= 0.0 && u + v <= 1.0) {
+        return false;
+    }
+    let t = tq * inv;
+    t > 0.0 && t < t_max
+}
+
+/// An order of `dirs` (unit vectors) in which consecutive directions are close: sorted by
+/// the Morton code of their octahedral map (Z. H. Cigolle et al., "A survey of efficient
+/// representations for independent unit vectors", JCGT 3(2), 2014, §3.2), so each run of
+/// [`PACKET`] makes a coherent packet for [`Bvh::occluded_packet`].
+pub fn coherent_order(dirs: &[[f64; 3]]) -> Vec<u32> {
+    fn spread(mut x: u64) -> u64 {
+        x &= 0xffff_ffff;
+        x = (x | (x << 16)) & 0x0000_ffff_0000_ffff;
+        x = (x | (x << 8)) & 0x00ff_00ff_00ff_00ff;
+        x = (x | (x << 4)) & 0x0f0f_0f0f_0f0f_0f0f;
+        x = (x | (x << 2)) & 0x3333_3333_3333_3333;
+        (x | (x << 1)) & 0x5555_5555_5555_5555
+    }
+    let key = |d: &[f64; 3]| {
+        let l1 = d[0].abs() + d[1].abs() + d[2].abs();
+        let (mut u, mut v) = if l1 > 0.0 { (d[0] / l1, d[1] / l1) } else { (0.0, 0.0) };
+        if d[2] < 0.0 {
+            (u, v) = ((1.0 - v.abs()) * u.signum(), (1.0 - u.abs()) * v.signum());
+        }
+        let q = |x: f64| (((x + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u64;
+        spread(q(u)) | spread(q(v)) << 1
+    };
+    let mut order: Vec<u32> = (0..dirs.len() as u32).collect();
+    order.sort_by_key(|&i| (key(&dirs[i as usize]), i));
+    order
 }
 
 /// Brute force over all triangles (the oracle of the tests): the closest hit, and whether

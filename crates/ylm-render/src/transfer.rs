@@ -78,7 +78,7 @@
 //! 3. R. Ramamoorthi, P. Hanrahan, "An efficient representation for irradiance environment
 //!    maps", SIGGRAPH 2001, eq. 9.
 
-use crate::bvh::Bvh;
+use crate::bvh::{Bvh, PACKET};
 use crate::error::RenderError;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -193,6 +193,9 @@ pub struct TransferPlan {
     a_hat: Vec<f64>,
     /// (N, 3) unit sample directions
     samples: Vec<[f64; 3]>,
+    /// (N,): the sample indices in [`crate::bvh::coherent_order`], cast as packets of
+    /// [`crate::bvh::PACKET`] shadow rays.
+    packets: Vec<u32>,
     /// (N, n): $y_i(\omega_s)$
     sh: Vec<f64>,
     /// SH evaluation plan for the normals (unshadowed pass).
@@ -265,7 +268,8 @@ impl TransferPlan {
         let len = ylm_core::sh::checked_len(opts.n_samples, n, "SH values at the samples (N, n)")?;
         let mut sh = vec![0.0; len];
         plan.eval_xyz_into(&flat, &mut sh, None, Threads::Count(1))?;
-        let samples = flat.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        let samples: Vec<[f64; 3]> = flat.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        let packets = crate::bvh::coherent_order(&samples);
         let a_hat = ylm_core::convolution::ZonalKernel::clamped_cosine(opts.l_max).a_hat().to_vec();
         Ok(TransferPlan {
             bvh: Bvh::new(&mesh.positions, &mesh.triangles)?,
@@ -277,6 +281,7 @@ impl TransferPlan {
             cs_phase: opts.cs_phase,
             a_hat,
             samples,
+            packets,
             sh,
             eval: plan,
             epsilon: opts.offset * mesh.diagonal(),
@@ -475,9 +480,24 @@ impl TransferPlan {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(v) else { return };
         let n = row.len();
+        // Visibility first, cast as packets of nearby directions (the same answers as one
+        // ray at a time); then the sum in sample order.
+        let mut visible = vec![false; self.samples.len()];
+        for chunk in self.packets.chunks(PACKET) {
+            let mut dirs = [[0.0; 3]; PACKET];
+            let mut active = 0u8;
+            for (k, &s) in chunk.iter().enumerate() {
+                dirs[k] = self.samples[s as usize];
+                active |= ((dot(nrm, dirs[k]) > 0.0) as u8) << k;
+            }
+            let occluded = self.bvh.occluded_packet(o, &dirs, active, f64::INFINITY);
+            for (k, &s) in chunk.iter().enumerate() {
+                visible[s as usize] = (active & !occluded) >> k & 1 == 1;
+            }
+        }
         for (s, w) in self.samples.iter().enumerate() {
             let h = dot(nrm, *w);
-            if h <= 0.0 || self.bvh.occluded(o, *w, f64::INFINITY) {
+            if h <= 0.0 || !visible[s] {
                 continue;
             }
             let y = &self.sh[s * n..(s + 1) * n];

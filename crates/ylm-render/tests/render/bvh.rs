@@ -1,7 +1,7 @@
 //! The BVH against brute force on random rays over random triangle soups.
 
 use super::common::{Rng, RNG_SEED};
-use ylm_render::bvh::{brute_force_intersect, Bvh};
+use ylm_render::bvh::{brute_force_intersect, coherent_order, Bvh, PACKET};
 
 /// `n` random triangles in [0, 1]^3 with edges up to `size`.
 fn soup(rng: &mut Rng, n: usize, size: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
@@ -102,4 +102,66 @@ fn rays_outside_the_f32_box_test_range_take_the_f64_path_and_agree() {
         let got = bvh.intersect(o, d, f64::INFINITY);
         assert_eq!(got.map(|h| (h.t, h.u, h.v)), want.map(|h| (h.t, h.u, h.v)), "ray {r}");
     }
+}
+
+/// Packets of rays from one origin against brute force, lane by lane: coherent packets
+/// (nearby directions), packets with mixed direction signs per axis, axis-parallel lanes
+/// (1/d = ±inf), origins on a box plane (NaN slab distances), inactive lanes with
+/// garbage directions, finite t_max, and lanes outside the f32 range (the fallback).
+#[test]
+fn packets_from_one_origin_agree_with_brute_force_lane_by_lane() {
+    let mut rng = Rng::new(RNG_SEED ^ 3);
+    let (pos, tris) = soup(&mut rng, 400, 0.15);
+    let bvh = Bvh::new(&pos, &tris).unwrap();
+    let fib: Vec<[f64; 3]> = ylm_core::grid::fibonacci(256).chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let order = coherent_order(&fib);
+    let mut sorted = order.clone();
+    sorted.sort();
+    assert_eq!(sorted, (0..256).collect::<Vec<u32>>(), "coherent_order is a permutation");
+    let (mut lanes, mut hits, mut mixed) = (0, 0, 0);
+    for r in 0..600 {
+        let mut o = [rng.range(-0.2, 1.2), rng.range(-0.2, 1.2), rng.range(-0.2, 1.2)];
+        if r % 7 == 0 {
+            // On the plane of a triangle's vertex coordinate: slab planes through the origin.
+            let t = tris[r % tris.len()];
+            o[r % 3] = pos[t[0] as usize][r % 3];
+        }
+        let mut dirs = [[0.0; 3]; PACKET];
+        if r % 2 == 0 {
+            let start = (rng.next_u64() % 32) as usize * PACKET;
+            for k in 0..PACKET {
+                dirs[k] = fib[order[start + k] as usize];
+            }
+        } else {
+            for d in dirs.iter_mut() {
+                *d = rng.direction();
+            }
+        }
+        if r % 5 == 0 {
+            dirs[r % PACKET][r % 3] = 0.0;
+            dirs[(r + 3) % PACKET][(r + 1) % 3] = -0.0;
+        }
+        if r % 11 == 0 {
+            dirs[(r + 1) % PACKET][r % 3] = 1e-35; // 1/d beyond f32: the one-ray fallback
+        }
+        let active = if r % 3 == 0 { 0xff } else { (rng.next_u64() & 0xff) as u8 };
+        for k in 0..PACKET {
+            if active >> k & 1 == 0 && r % 4 == 0 {
+                dirs[k] = [f64::NAN, 0.0, 0.0]; // inactive lanes are not read
+            }
+        }
+        let t_max = if r % 4 == 1 { rng.range(0.05, 1.0) } else { f64::INFINITY };
+        let signs = |c: usize| (0..PACKET).filter(|&k| active >> k & 1 == 1).map(|k| dirs[k][c].is_sign_negative()).collect::<Vec<_>>();
+        mixed += (0..3).any(|c| { let s = signs(c); s.iter().any(|&x| x) && s.iter().any(|&x| !x) }) as usize;
+        let got = bvh.occluded_packet(o, &dirs, active, t_max);
+        for k in 0..PACKET {
+            let want = active >> k & 1 == 1 && brute_force_intersect(&pos, &tris, o, dirs[k], t_max).is_some();
+            assert_eq!(got >> k & 1 == 1, want, "packet {r}, lane {k}: any-hit disagrees");
+            lanes += (active >> k & 1) as usize;
+            hits += want as usize;
+        }
+    }
+    assert!(hits > 300 && lanes - hits > 300 && mixed > 100, "{hits} hits of {lanes} lanes, {mixed} mixed packets: the test would prove little");
+    let empty = Bvh::new(&[], &[]).unwrap();
+    assert_eq!(empty.occluded_packet([0.0; 3], &[[0.0, 0.0, 1.0]; PACKET], 0xff, f64::INFINITY), 0);
 }
