@@ -532,12 +532,15 @@ impl Bvh {
                 }
             }
         };
-        let mut stack = [(0u32, 0u8); 3 * MAX_DEPTH + 8];
-        stack[0] = (0, active);
+        // Interior nodes to visit and the lanes that entered them. Left uninitialised, as in
+        // `traverse_with`: entries below `sp` are always written before they are read.
+        let mut stack = [std::mem::MaybeUninit::<(u32, u8)>::uninit(); 3 * MAX_DEPTH + 8];
+        stack[0].write((0, active));
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let (ni, entered) = stack[sp];
+            // SAFETY: every slot below `sp` was written (the root above, pushes below).
+            let (ni, entered) = stack[sp].assume_init();
             let n = &self.nodes[ni as usize];
             // Plane offsets b - o of the four children, 4-wide: lower planes with the
             // origin rounded up, upper planes with it rounded down (the single-ray rounding
@@ -584,7 +587,7 @@ impl Bvh {
                         return done;
                     }
                 } else {
-                    stack[sp] = (n.child[k], hit);
+                    stack[sp].write((n.child[k], hit));
                     sp += 1;
                 }
             }

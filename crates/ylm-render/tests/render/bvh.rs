@@ -118,7 +118,7 @@ fn packets_from_one_origin_agree_with_brute_force_lane_by_lane() {
     let mut sorted = order.clone();
     sorted.sort();
     assert_eq!(sorted, (0..256).collect::<Vec<u32>>(), "coherent_order is a permutation");
-    let (mut lanes, mut hits, mut mixed) = (0, 0, 0);
+    let (mut lanes, mut hits, mut mixed, mut uniform) = (0, 0, 0, 0);
     for r in 0..600 {
         let mut o = [rng.range(-0.2, 1.2), rng.range(-0.2, 1.2), rng.range(-0.2, 1.2)];
         if r % 7 == 0 {
@@ -152,7 +152,13 @@ fn packets_from_one_origin_agree_with_brute_force_lane_by_lane() {
         }
         let t_max = if r % 4 == 1 { rng.range(0.05, 1.0) } else { f64::INFINITY };
         let signs = |c: usize| (0..PACKET).filter(|&k| active >> k & 1 == 1).map(|k| dirs[k][c].is_sign_negative()).collect::<Vec<_>>();
-        mixed += (0..3).any(|c| { let s = signs(c); s.iter().any(|&x| x) && s.iter().any(|&x| !x) }) as usize;
+        let is_mixed = (0..3).any(|c| {
+            let s = signs(c);
+            s.iter().any(|&x| x) && s.iter().any(|&x| !x)
+        });
+        mixed += is_mixed as usize;
+        // One sign per axis: the planes met first are chosen once for the packet.
+        uniform += !is_mixed as usize;
         let got = bvh.occluded_packet(o, &dirs, active, t_max);
         for k in 0..PACKET {
             let want = active >> k & 1 == 1 && brute_force_intersect(&pos, &tris, o, dirs[k], t_max).is_some();
@@ -161,7 +167,10 @@ fn packets_from_one_origin_agree_with_brute_force_lane_by_lane() {
             hits += want as usize;
         }
     }
-    assert!(hits > 300 && lanes - hits > 300 && mixed > 100, "{hits} hits of {lanes} lanes, {mixed} mixed packets: the test would prove little");
+    assert!(
+        hits > 300 && lanes - hits > 300 && mixed > 100 && uniform > 100,
+        "{hits} hits of {lanes} lanes, {mixed} mixed and {uniform} one-sign packets: the test would prove little"
+    );
     let empty = Bvh::new(&[], &[]).unwrap();
     assert_eq!(empty.occluded_packet([0.0; 3], &[[0.0, 0.0, 1.0]; PACKET], 0xff, f64::INFINITY), 0);
 }
