@@ -162,6 +162,14 @@ impl Node4 {
     };
 }
 
+/// Whether the `f32` box test may take origin coordinate `o` and reciprocal direction
+/// component `inv`: both, and the slab distances, well inside the `f32` range (no overflow
+/// of `o`, no underflow of `1/d`).
+#[inline]
+fn fits_f32(o: f64, inv: f64) -> bool {
+    o.abs() < 1e30 && (inv.is_infinite() || (inv.abs() > 1e-30 && inv.abs() < 1e30))
+}
+
 /// Largest `f32` not above `x`.
 fn f32_down(x: f64) -> f32 {
     let r = x as f32;
@@ -459,17 +467,14 @@ impl Bvh {
         }
         #[cfg(target_arch = "x86_64")]
         {
-            // The f32 range conditions of `traverse`, for every active lane.
-            let fits = (0..3).all(|c| origin[c].abs() < 1e30)
-                && (0..PACKET).filter(|k| active >> k & 1 == 1).all(|k| {
-                    (0..3).all(|c| {
-                        let inv = 1.0 / dirs[k][c];
-                        inv.is_infinite() || (inv.abs() > 1e-30 && inv.abs() < 1e30)
-                    })
-                });
+            // 1/d of the active lanes (1 for the others), and the f32 range conditions of
+            // `traverse` for every active lane.
+            let inv: [[f64; PACKET]; 3] =
+                std::array::from_fn(|c| std::array::from_fn(|k| if active >> k & 1 == 1 { 1.0 / dirs[k][c] } else { 1.0 }));
+            let fits = (0..3).all(|c| (0..PACKET).all(|k| fits_f32(origin[c], inv[c][k])));
             if fits && std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: AVX2 is present (checked just above).
-                return unsafe { self.occluded_packet_avx2(origin, dirs, active, t_max) };
+                return unsafe { self.occluded_packet_avx2(origin, dirs, inv, active, t_max) };
             }
         }
         let mut hit = 0u8;
@@ -483,14 +488,9 @@ impl Bvh {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn occluded_packet_avx2(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> u8 {
+    unsafe fn occluded_packet_avx2(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], inv: [[f64; PACKET]; 3], active: u8, t_max: f64) -> u8 {
         use std::arch::x86_64::*;
-        let mut inv = [[0.0f32; PACKET]; 3];
-        for k in 0..PACKET {
-            for c in 0..3 {
-                inv[c][k] = if active >> k & 1 == 1 { (1.0 / dirs[k][c]) as f32 } else { 1.0 };
-            }
-        }
+        let inv = inv.map(|v| v.map(|x| x as f32));
         // Per axis, when every active lane has the same sign of 1/d_c: the indices (into
         // the node's planes) of the planes met first and last.
         let planes: [Option<(usize, usize)>; 3] = std::array::from_fn(|c| {
@@ -617,9 +617,7 @@ impl Bvh {
             return;
         }
         let inv = d.map(|x| 1.0 / x);
-        // The f32 box test needs the origin, the reciprocal direction and the slab
-        // distances well inside the f32 range (no overflow of o, no underflow of 1/d).
-        let fits = (0..3).all(|c| o[c].abs() < 1e30 && (inv[c].is_infinite() || (inv[c].abs() > 1e-30 && inv[c].abs() < 1e30)));
+        let fits = (0..3).all(|c| fits_f32(o[c], inv[c]));
         if fits {
             let mut r = Ray32 { near: [0; 3], far: [3; 3], o_near: [0.0; 3], o_far: [0.0; 3], inv: [0.0; 3] };
             for c in 0..3 {
