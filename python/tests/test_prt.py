@@ -428,3 +428,54 @@ def test_shade_keeps_dtype_and_layout(rng):
     assert prt.shade(T, L, out=buf) is buf
     np.testing.assert_array_equal(buf, out)
     assert prt.shade(T[0, 0].astype(np.float64), L[:, 0]).shape == ()
+
+
+def test_coloured_albedo_follows_each_channels_series_inside_an_integrating_sphere():
+    """With albedo (rho_r, rho_g, rho_b) each channel of the interreflected transfer follows
+    its own geometric series, B_c = rho_c f (1 + a_c + ... + a_c^K), a_c = rho_c (1 - f): the
+    channels are not multiples of one another (colour deepens with each bounce), and channel
+    c is bit for bit the transfer baked with the scalar albedo rho_c."""
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    sphere.invert()
+    keep = sphere.triangles_center[:, 2] < 0.5
+    f = float(sphere.area_faces[~keep].sum() / sphere.area_faces.sum())
+    mesh = prt.Mesh(sphere.vertices, sphere.faces[keep])
+    rgb = np.array([0.9, 0.6, 0.3])
+    nv = len(mesh.vertices)
+    args = dict(mode="interreflected", bounces=3, n_samples=1024)
+    T = prt.transfer(mesh, 1, albedo=rgb[None, :], **args)
+    assert T.shape == (nv, 4, 3)
+    for c, rho in enumerate(rgb):
+        np.testing.assert_array_equal(T[:, :, c], prt.transfer(mesh, 1, albedo=float(rho), **args))
+    np.testing.assert_array_equal(T, prt.transfer(mesh, 1, albedo=np.tile(rgb, (nv, 1)), **args))
+    L = np.zeros((4, 3))
+    L[0] = np.sqrt(4 * np.pi)  # constant unit white radiance
+    probe = (mesh.vertices[:, 2] < -0.3) & (np.linalg.norm(mesh.normals, axis=1) > 0)
+    B = prt.shade(T, L)[probe].mean(axis=0)
+    a = rgb * (1 - f)
+    np.testing.assert_allclose(B, rgb * f * (1 - a**4) / (1 - a), rtol=TOL_FURNACE)
+    # the colour deepens: blue / red falls below its albedo ratio
+    assert B[2] / B[0] < 0.97 * rgb[2] / rgb[0]
+    # a grey light on one channel is the same as shading channel by channel
+    np.testing.assert_allclose(prt.shade(T, L, per_channel=True), np.einsum("pic,ic->pc", T, L), rtol=1e-13, atol=1e-15)
+
+
+def test_coloured_shade_shapes_and_bad_colour_albedos(rng):
+    n, c = 4, 4
+    T = rng.normal(size=(6, n, c))  # (V, n, C) with C == n: both readings fit
+    L = rng.normal(size=(n, c))
+    with pytest.raises(ArgumentError, match="per_channel"):
+        prt.shade(T, L)
+    np.testing.assert_allclose(prt.shade(T, L, per_channel=True), np.einsum("pic,ic->pc", T, L), rtol=1e-13)
+    np.testing.assert_allclose(prt.shade(T, L, per_channel=False), np.einsum("pqi,ic->pqc", T, L), rtol=1e-13)
+    img = rng.normal(size=(3, 5, 9, 3)).astype(np.float32)  # (H, W, n, C)
+    out = prt.shade(img, rng.normal(size=(9, 3)))
+    assert out.shape == (3, 5, 3) and out.dtype == np.float32
+    with pytest.raises(ShapeError):
+        prt.shade(img, rng.normal(size=(9, 2)), per_channel=True)
+    mesh = prt.Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    for bad in (np.ones((3, 5)), np.ones((2, 3)), np.ones((3, 0)), np.ones((3, 3, 1))):
+        with pytest.raises(ShapeError, match="albedo"):
+            prt.transfer(mesh, 1, albedo=bad)
+    with pytest.raises(ArgumentError, match="albedo"):
+        prt.transfer(mesh, 1, albedo=np.array([[0.5, -1.0, 0.5]]))

@@ -409,7 +409,8 @@ def transfer(
     """Per-vertex diffuse transfer vectors (precomputed radiance transfer).
 
     Exit radiance at vertex ``p`` under distant lighting with SH coefficients ``L`` is
-    ``B_p = sum_i T[p, i] L[i]`` (:func:`shade`). With albedo :math:`\\rho_p`, unit normal
+    ``B_p = sum_i T[p, i] L[i]`` (:func:`shade`); with a coloured albedo (V, C) the transfer
+    has C channels and ``B_pc = sum_i T[p, i, c] L[i, c]``. With albedo :math:`\\rho_p`, unit normal
     :math:`\\mathbf n_p`, :math:`H_p(\\omega) = \\max(\\mathbf n_p\\cdot\\omega, 0)` and
     visibility :math:`V_p(\\omega)`:
 
@@ -435,8 +436,12 @@ def transfer(
         Sample directions N, ``1 <= N <= MAX_SAMPLES`` (ignored by ``"unshadowed"``). The
         largest coefficient error of an unoccluded vertex at ``l_max=4`` is about 1e-3·ρ at
         N = 256 and 2e-5·ρ at N = 4096.
-    albedo : float or array_like of shape (V,), keyword-only
-        Diffuse albedo ρ >= 0, finite; one value or one per vertex.
+    albedo : float or array_like of shape (V,), (V, C) or (1, C), keyword-only
+        Diffuse albedo ρ >= 0, finite: one value, one per vertex, or one per vertex and
+        colour channel (C <= 4, e.g. RGB; (1, C) gives every vertex the same colour). A
+        coloured albedo bakes a (V, n, C) transfer: the bounces of ``"interreflected"``
+        carry colour from surface to surface (colour bleeding), and channel c equals the
+        transfer baked with the albedo ``albedo[:, c]``.
     cs_phase : bool, keyword-only
         Condon–Shortley phase in :math:`y_l^m` (docs/CONVENTIONS.md); must match the light's.
     offset : float, keyword-only
@@ -448,8 +453,9 @@ def transfer(
 
     Returns
     -------
-    ndarray, shape (V, (l_max+1)**2), float64
-        ``T[p, l*(l+1)+m]``; zero rows for vertices with a zero normal.
+    ndarray, shape (V, (l_max+1)**2) or (V, (l_max+1)**2, C), float64
+        ``T[p, l*(l+1)+m]`` (``T[p, l*(l+1)+m, c]`` for a (V, C) albedo); zero rows for
+        vertices with a zero normal.
 
     Raises
     ------
@@ -474,15 +480,19 @@ def transfer(
     if mode == "interreflected" and bounces < 0:
         raise ArgumentError(f"bounces: {bounces}; expected an integer >= 0")
     a = np.asarray(albedo)
+    nv = m.n_vertices
     if a.dtype.kind not in "fiu":
-        raise DTypeError(f"albedo: expected a float or a float array of shape (V,), got dtype {a.dtype}")
+        raise DTypeError(f"albedo: expected a float or a float array of shape (V,) or (V, C), got dtype {a.dtype}")
     if a.ndim == 0:
         alb: Union[float, np.ndarray] = float(a)
-    elif a.shape == (m.n_vertices,):
+    elif a.shape == (nv,):
         alb = np.ascontiguousarray(a, dtype=np.float64)
+    elif a.ndim == 2 and a.shape[0] in (1, nv) and 1 <= a.shape[1] <= 4:
+        alb = np.ascontiguousarray(np.broadcast_to(a, (nv, a.shape[1])), dtype=np.float64)
     else:
-        raise ShapeError(f"albedo: expected a float or shape ({m.n_vertices},), got {a.shape}")
-    out = np.empty((m.n_vertices, (l_max + 1) ** 2))
+        raise ShapeError(f"albedo: expected a float or shape ({nv},), ({nv}, C) or (1, C) with 1 <= C <= 4, got {a.shape}")
+    channels = (alb.shape[1],) if isinstance(alb, np.ndarray) and alb.ndim == 2 else ()
+    out = np.empty((nv, (l_max + 1) ** 2) + channels)
     _native.transfer_into(
         m.vertices, m.faces, m.normals, l_max, mode, bounces if mode == "interreflected" else 0,
         n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads),
@@ -490,7 +500,13 @@ def transfer(
     return out
 
 
-def shade(transfer: ArrayLike, light: ArrayLike, *, out: Optional[np.ndarray] = None) -> np.ndarray:
+def shade(
+    transfer: ArrayLike,
+    light: ArrayLike,
+    *,
+    out: Optional[np.ndarray] = None,
+    per_channel: Optional[bool] = None,
+) -> np.ndarray:
     """Exit radiance from transfer vectors and SH lighting: ``transfer @ light``.
 
     A dot product over the coefficient axis, done by numpy (BLAS matmul in blocks of
@@ -498,23 +514,32 @@ def shade(transfer: ArrayLike, light: ArrayLike, *, out: Optional[np.ndarray] = 
 
     Parameters
     ----------
-    transfer : array_like, shape (..., n), float32 or float64
-        Transfer vectors, e.g. (V, n) from :func:`transfer`, or an (H, W, n) image.
+    transfer : array_like, shape (..., n) or (..., n, C), float32 or float64
+        Transfer vectors, e.g. (V, n) from :func:`transfer`, or an (H, W, n) image; or a
+        coloured transfer (V, n, C) (:func:`transfer` with a (V, C) albedo).
     light : array_like, shape (n,) or (n, C)
         SH coefficients of the distant radiance (C channels, e.g. RGB), in the frame and
         ``cs_phase`` the transfer was computed in. Cast to the dtype of ``transfer``.
     out : ndarray, optional, keyword-only
         C-contiguous output of the shape below and ``transfer``'s dtype; returned.
+    per_channel : bool, optional, keyword-only
+        Whether ``transfer`` is coloured, (..., n, C), one transfer per light channel.
+        ``None`` decides from the shapes: coloured when its last two axes are the light's
+        (n, C) and not (..., n); where both readings fit (``C == n`` and the axis before
+        last is n) it must be given.
 
     Returns
     -------
     ndarray, shape (...,) or (..., C), the dtype of ``transfer`` (float64 for integers)
-        ``out[..., c] = sum_i transfer[..., i] * light[i, c]``. Under constant unit radiance
+        ``out[..., c] = sum_i transfer[..., i] * light[i, c]``, or for a coloured transfer
+        ``sum_i transfer[..., i, c] * light[i, c]``. Under constant unit radiance
         (``light[0] = sqrt(4 pi)``, the rest 0) the unshadowed transfer gives the albedo.
 
     Raises
     ------
     DTypeError, ShapeError
+    ArgumentError
+        ``per_channel=None`` where the shapes allow both readings.
     """
     t = np.asarray(transfer)
     if t.dtype.kind not in "fiu":
@@ -526,6 +551,29 @@ def shade(transfer: ArrayLike, light: ArrayLike, *, out: Optional[np.ndarray] = 
         raise DTypeError(f"light: expected real numbers, got {L.dtype}")
     if t.ndim < 1:
         raise ShapeError(f"transfer: expected shape (..., n), got {t.shape}")
+    coloured = L.ndim == 2 and t.ndim >= 2 and tuple(t.shape[-2:]) == tuple(L.shape)
+    plain = L.ndim >= 1 and t.shape[-1] == L.shape[0]
+    if per_channel is None:
+        if coloured and plain:
+            raise ArgumentError(
+                f"transfer {t.shape} and light {L.shape} fit both a (..., n) and a (..., n, C) transfer; "
+                "pass per_channel=True or per_channel=False"
+            )
+        per_channel = coloured
+    if per_channel:
+        if not coloured:
+            raise ShapeError(f"light: expected shape (n, C) equal to the last two axes of a coloured transfer (..., n, C), got light {L.shape} and transfer {t.shape}")
+        L = np.ascontiguousarray(L, dtype=t.dtype)
+        shape = tuple(t.shape[:-2]) + (L.shape[1],)
+        if out is None:
+            out = np.empty(shape, dtype=t.dtype)
+        elif not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != t.dtype or not out.flags.c_contiguous:
+            raise ShapeError(f"out: expected a C-contiguous {t.dtype} array of shape {shape}")
+        flat = t.reshape((-1,) + tuple(L.shape))
+        rows = out.reshape(-1, L.shape[1])
+        for i in range(0, flat.shape[0], _SHADE_ROWS):
+            np.einsum("pic,ic->pc", flat[i : i + _SHADE_ROWS], L, out=rows[i : i + _SHADE_ROWS])
+        return out
     n = t.shape[-1]
     if L.ndim not in (1, 2) or L.shape[0] != n:
         raise ShapeError(f"light: expected shape ({n},) or ({n}, C) to match transfer (..., {n}), got {L.shape}")

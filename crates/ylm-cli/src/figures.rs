@@ -365,7 +365,7 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     // the scene and its transfer
     let t = Instant::now();
     let scene = ylm_render::scene::demo_scene();
-    let opts = TransferOptions { l_max, cs_phase: true, n_samples: rays, offset: 1e-4, albedo: Albedo::PerVertex(scene.albedo.clone()) };
+    let opts = TransferOptions { l_max, cs_phase: true, n_samples: rays, offset: 1e-4, albedo: Albedo::PerVertexChannels { channels: 3, values: scene.colour_flat() } };
     let plan = TransferPlan::new(&scene.mesh, &opts).map_err(e)?;
     let t_plan = t.elapsed().as_secs_f64();
     let ctl = BakeControl::default();
@@ -396,7 +396,7 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     let (mut t_trace, mut t_shade) = (0.0, 0.0);
     for (name, transfer) in modes {
         let t = Instant::now();
-        let image = shading::trace(&bvh, &scene.mesh.triangles, transfer, n, &cam, &topts).map_err(e)?;
+        let image = shading::trace_channels(&bvh, &scene.mesh.triangles, transfer, n, 3, &cam, &topts).map_err(e)?;
         t_trace += t.elapsed().as_secs_f64();
         grid += &format!("<tr><th>{name}</th>");
         for deg in rotations {
@@ -417,14 +417,15 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     let head: String = rotations.iter().map(|d| format!("<th>light turned {d}°</th>")).collect();
     Ok(format!(
         r#"<h2>Precomputed radiance transfer: the reflection equation as a dot product</h2>
-<p>A procedural scene ({nv} vertices, {nf} triangles: a sphere, a torus and a box on a ground, albedo 0.8 and 0.6)
+<p>A procedural scene ({nv} vertices, {nf} triangles: a red sphere, a blue torus and a white box on a grey ground)
 lit by the sky above, projected to l_max = {l_max} ({n} coefficients) with a Hanning window against the sun's ringing.
 Each vertex v stores a transfer vector T<sub>v</sub> (Sloan, Kautz &amp; Snyder 2002) and its exit radiance is
-B<sub>v</sub> = Σ<sub>i</sub> T<sub>v,i</sub> L<sub>i</sub>: <b>unshadowed</b> T is the clamped cosine turned to the normal
+B<sub>v,c</sub> = Σ<sub>i</sub> T<sub>v,i,c</sub> L<sub>i,c</sub> for each colour channel c (the albedo is RGB, so T is too): <b>unshadowed</b> T is the clamped cosine turned to the normal
 (closed form, no rays), <b>shadowed</b> T adds visibility ({rays} Fibonacci directions per vertex, BVH ray casts),
-<b>interreflected</b> T adds {bounces} bounces of light between the surfaces. Each image is ray cast once; turning the
+<b>interreflected</b> T adds {bounces} bounces of light between the surfaces, channel by channel, so light
+reflected by the red sphere reddens the ground beside it (colour bleeding). Each image is ray cast once; turning the
 light is a rotation of its {n} coefficients and one dot product per pixel, never a new bake.
-Reproduce on any mesh with <code>ylm prt MESH --mode interreflected -o transfer.npz</code> and
+Reproduce on any mesh with <code>ylm prt MESH --mode interreflected --albedo 0.8,0.5,0.3 -o transfer.npz</code> and
 <code>ylm render MESH --transfer transfer.npz --light sky.hdr --rotate 0,90,180,270 -o frame.png</code>.</p>
 <style>.prt td img{{width:100%}}.prt td,.prt th{{padding:2px}}</style>
 <table class="prt"><tr><th></th>{head}</tr>

@@ -182,9 +182,10 @@ enum Command {
         /// Rays (Fibonacci sphere directions) per vertex; about half face the surface.
         #[arg(long, default_value_t = 1024)]
         rays: usize,
-        /// Diffuse albedo of every vertex.
-        #[arg(long, default_value_t = 1.0)]
-        albedo: f64,
+        /// Diffuse albedo of every vertex: one value, or one per colour channel (e.g.
+        /// 0.8,0.5,0.3), which bakes a coloured transfer (V, n, C) with colour bleeding.
+        #[arg(long, default_value = "1", value_parser = prt::parse_albedo)]
+        albedo: prt::AlbedoArg,
         /// Ray origin offset along the normal, relative to the bounding-box diagonal.
         #[arg(long, default_value_t = 1e-4)]
         offset: f64,
@@ -312,7 +313,7 @@ fn main() -> ExitCode {
                 mode,
                 bounces,
                 rays,
-                albedo,
+                albedo: albedo.0,
                 offset,
                 cs_phase: !no_cs_phase,
                 up,

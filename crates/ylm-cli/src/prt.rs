@@ -66,13 +66,31 @@ impl UpArg {
     }
 }
 
+/// `--albedo`: one value, or one per colour channel.
+#[derive(Debug, Clone)]
+pub struct AlbedoArg(pub Vec<f64>);
+
+/// Parse `--albedo`: 1 to 4 comma-separated values, each finite and >= 0.
+pub fn parse_albedo(s: &str) -> Result<AlbedoArg, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|a| a.trim().parse::<f64>().ok().filter(|a| a.is_finite() && *a >= 0.0))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("{s:?}: expected 1 to 4 comma-separated values, each finite and >= 0 (e.g. 0.8 or 0.8,0.5,0.3)"))?;
+    if v.len() > ylm_render::transfer::MAX_CHANNELS {
+        return Err(format!("{s:?}: {} values; expected 1 to {} (one per colour channel)", v.len(), ylm_render::transfer::MAX_CHANNELS));
+    }
+    Ok(AlbedoArg(v))
+}
+
 /// Settings of one bake.
 pub struct Options {
     pub l_max: usize,
     pub mode: Mode,
     pub bounces: usize,
     pub rays: usize,
-    pub albedo: f64,
+    /// One value (a (V, n) transfer) or one per colour channel C (a (V, n, C) transfer).
+    pub albedo: Vec<f64>,
     pub offset: f64,
     pub cs_phase: bool,
     pub up: UpArg,
@@ -184,7 +202,10 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         eprintln!("ylm: warning: {w}");
     }
     let nv = mesh.n_vertices();
-    let n = (opts.l_max + 1) * (opts.l_max + 1);
+    let channels = opts.albedo.len();
+    let n_sh = (opts.l_max + 1) * (opts.l_max + 1);
+    // values per vertex row: n coefficients × C channels
+    let n = n_sh * channels;
     let n_passes = match opts.mode {
         Mode::Interreflected => 1 + opts.bounces,
         _ => 1,
@@ -193,20 +214,23 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     // checked before anything is allocated
     let bytes = (nv as u128) * (n as u128) * 8 * (n_passes as u128 + 2);
     if bytes > 64 << 30 {
-        return Err(format!("{nv} vertices × {n} coefficients × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
+        return Err(format!("{nv} vertices × {n} values × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
     }
-    let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: Albedo::Uniform(opts.albedo) };
+    let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: match &opts.albedo[..] {
+        [a] => Albedo::Uniform(*a),
+        a => Albedo::UniformChannels(a.to_vec()),
+    } };
     let plan = TransferPlan::new(&mesh, &topts).map_err(|e| e.to_string())?;
     let t_plan = t0.elapsed().as_secs_f64();
     let key = format!(
-        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {:e} offset {:e}",
+        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {} offset {:e}",
         fingerprint(&[&f64_bytes(&mesh.positions), &mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>(), &f64_bytes(plan.normals())]),
         opts.l_max,
         opts.cs_phase,
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { opts.bounces } else { 0 },
         if opts.mode == Mode::Unshadowed { 0 } else { opts.rays },
-        opts.albedo,
+        opts.albedo.iter().map(|a| format!("{a:e}")).collect::<Vec<_>>().join(","),
         opts.offset
     );
     let ck_path = checkpoint_path(output);
@@ -327,11 +351,12 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let mut npz = ylm_io::npz::NpzWriter::new();
     let tris: Vec<i64> = mesh.triangles.iter().flatten().map(|&i| i as i64).collect();
     let e = |e: ylm_io::IoError| e.to_string();
-    npz.add("transfer", &[nv, n], &transfer).map_err(e)?;
+    let (t_shape, a_shape) = if channels == 1 { (vec![nv, n_sh], vec![nv]) } else { (vec![nv, n_sh, channels], vec![nv, channels]) };
+    npz.add("transfer", &t_shape, &transfer).map_err(e)?;
     npz.add("vertices", &[nv, 3], &mesh.positions.iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("normals", &[nv, 3], &plan.normals().iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("triangles", &[mesh.n_triangles(), 3], &tris).map_err(e)?;
-    npz.add("albedo", &[nv], &vec![opts.albedo; nv]).map_err(e)?;
+    npz.add("albedo", &a_shape, &opts.albedo.repeat(nv)).map_err(e)?;
     npz.add("l_max", &[], &[opts.l_max as i64]).map_err(e)?;
     npz.add_str("conventions", &serde_json::to_string(&Value::Object(conv)).expect("JSON")).map_err(e)?;
     npz.write(output).map_err(e)?;
@@ -340,9 +365,10 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     }
     let rays = if opts.mode == Mode::Unshadowed { 0 } else { nv * opts.rays * n_passes };
     println!(
-        "{nv} vertices, {} triangles, l_max = {} ({n} coefficients), {} transfer{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
+        "{nv} vertices, {} triangles, l_max = {} ({n_sh} coefficients{}), {} transfer{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
         mesh.n_triangles(),
         opts.l_max,
+        if channels > 1 { format!(" × {channels} channels") } else { String::new() },
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { format!(" ({} bounces)", opts.bounces) } else { String::new() },
         if rays > 0 { format!(" ({:.2} M sample directions/s; those below the tangent plane, about half, cast no ray)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
@@ -368,6 +394,12 @@ fn conventions(opts: &Options, plan: &TransferPlan) -> Map<String, Value> {
     c.insert("rays".into(), json!(if opts.mode == Mode::Unshadowed { 0 } else { opts.rays }));
     c.insert("sampling".into(), json!("fibonacci sphere, equal weights 4π/N"));
     c.insert("offset".into(), json!(plan.epsilon()));
-    c.insert("albedo".into(), json!(opts.albedo));
+    match &opts.albedo[..] {
+        [a] => c.insert("albedo".into(), json!(a)),
+        a => c.insert("albedo".into(), json!(a)),
+    };
+    // 1: transfer (V, n), the same for every light channel; C: (V, n, C), channel c of the
+    // transfer for channel c of the light
+    c.insert("channels".into(), json!(opts.albedo.len()));
     c
 }

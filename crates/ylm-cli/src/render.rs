@@ -19,7 +19,10 @@ pub const Z_TO_Y: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0,
 pub struct Transfer {
     pub l_max: usize,
     pub n: usize,
-    /// (V, n)
+    /// C: 1 for a (V, n) transfer (one for all light channels), else (V, n, C) (a coloured
+    /// albedo)
+    pub channels: usize,
+    /// (V, n) or (V, n, C)
     pub transfer: Vec<f64>,
     /// (V, 3)
     pub vertices: Vec<[f64; 3]>,
@@ -52,9 +55,11 @@ impl Transfer {
         };
         let n = (l_max + 1) * (l_max + 1);
         let t = at("transfer")?;
-        if t.shape.len() != 2 || t.shape[1] != n {
-            return Err(format!("{}: transfer has shape {:?}; expected (V, {n}) for l_max = {l_max}", path.display(), t.shape));
-        }
+        let channels = match t.shape[..] {
+            [_, k] if k == n => 1,
+            [_, k, c] if k == n && (1..=4).contains(&c) => c,
+            _ => return Err(format!("{}: transfer has shape {:?}; expected (V, {n}) or (V, {n}, C) with C in 1..=4 for l_max = {l_max}", path.display(), t.shape)),
+        };
         let nv = t.shape[0];
         let transfer = f64s(t, "transfer")?;
         let v = at("vertices")?;
@@ -77,7 +82,7 @@ impl Transfer {
         if up != "+Y" && up != "+Z" {
             return Err(format!("{}: conventions.up is {up:?}; expected \"+Y\" or \"+Z\"", path.display()));
         }
-        Ok(Transfer { l_max, n, transfer, vertices, triangles, cs_phase, up })
+        Ok(Transfer { l_max, n, channels, transfer, vertices, triangles, cs_phase, up })
     }
 }
 
@@ -259,7 +264,20 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         ));
     }
     let mut notes = Vec::new();
-    let (light, c) = load_light(&opts.light, &t, &mut notes)?;
+    let (mut light, mut c) = load_light(&opts.light, &t, &mut notes)?;
+    if t.channels > 1 && c != t.channels {
+        if c != 1 {
+            return Err(format!(
+                "{}: the light has {c} channels and the transfer {} (a coloured albedo); expected a light of {} channels or of 1",
+                opts.light.display(),
+                t.channels,
+                t.channels
+            ));
+        }
+        light = light.iter().flat_map(|&v| std::iter::repeat_n(v, t.channels)).collect();
+        c = t.channels;
+        notes.push(format!("a one-channel light lights each of the transfer's {c} channels"));
+    }
     for n in &notes {
         eprintln!("ylm: note: {n}");
     }
@@ -279,7 +297,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     for az in &views {
         let cam = Camera::orbit(bounds, up, *az, opts.elevation, opts.fov).map_err(|e| e.to_string())?;
         let tt = Instant::now();
-        let image: TransferImage = shading::trace(&bvh, &t.triangles, &t.transfer, t.n, &cam, &trace_opts).map_err(|e| e.to_string())?;
+        let image: TransferImage = shading::trace_channels(&bvh, &t.triangles, &t.transfer, t.n, t.channels, &cam, &trace_opts).map_err(|e| e.to_string())?;
         t_trace += tt.elapsed().as_secs_f64();
         for deg in &rotations {
             let ts = Instant::now();

@@ -259,9 +259,9 @@ impl Bvh {
 }
 
 /// Per-vertex diffuse transfer of the mesh (vertices (V, 3) f64, faces (F, 3) i64, normals
-/// (V, 3) f64 or None) into ``out`` (V, (l_max+1)^2) f64 (see ``ylm.prt.transfer``).
-/// ``albedo`` is a float or a (V,) float64 array; ``mode`` is "unshadowed", "shadowed" or
-/// "interreflected".
+/// (V, 3) f64 or None) into ``out`` (V, (l_max+1)^2) f64, or (V, (l_max+1)^2, C) for a
+/// (V, C) albedo (see ``ylm.prt.transfer``). ``albedo`` is a float, a (V,) or a (V, C)
+/// float64 array; ``mode`` is "unshadowed", "shadowed" or "interreflected".
 #[pyfunction]
 #[pyo3(signature = (vertices, faces, normals, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, out, threads=None))]
 #[allow(clippy::too_many_arguments)]
@@ -296,16 +296,27 @@ fn transfer_into(
     let nv = v.shape()[0];
     let f = array::<i64>(faces, "faces", &[None, Some(3)])?;
     let nrm = normals.map(|n| array::<f64>(n, "normals", &[Some(nv), Some(3)])).transpose()?;
-    // A (V,) float64 array, or anything that is a float.
+    // A (V,) or (V, C) float64 array, or anything that is a float.
     let per_vertex = match albedo.cast::<PyArrayDyn<f64>>() {
+        Ok(a) if a.ndim() == 2 => Some(array::<f64>(albedo, "albedo", &[Some(nv), None])?),
         Ok(_) => Some(array::<f64>(albedo, "albedo", &[Some(nv)])?),
         Err(_) => None,
     };
     let uniform = match per_vertex {
         Some(_) => 0.0,
-        None => albedo.extract::<f64>().map_err(|_| bad("albedo", "expected a float or a (V,) float64 array".into()))?,
+        None => albedo.extract::<f64>().map_err(|_| bad("albedo", "expected a float or a (V,) or (V, C) float64 array".into()))?,
     };
-    let o = output::<f64>(out, "out (transfer)", &[nv, ylm_core::count(l_max)])?;
+    let channels = per_vertex.as_ref().filter(|a| a.ndim() == 2).map(|a| a.shape()[1]);
+    if let Some(c) = channels {
+        if !(1..=ylm_render::transfer::MAX_CHANNELS).contains(&c) {
+            return Err(raise(py, "ShapeError", format!("albedo: expected shape ({nv}, C) with C in 1..={}, got ({nv}, {c})", ylm_render::transfer::MAX_CHANNELS)));
+        }
+    }
+    let n = ylm_core::count(l_max);
+    let o = match channels {
+        Some(c) => output::<f64>(out, "out (transfer)", &[nv, n, c])?,
+        None => output::<f64>(out, "out (transfer)", &[nv, n])?,
+    };
     let (rv, rf, rn) = (v.readonly(), f.readonly(), nrm.as_ref().map(|n| n.readonly()));
     let ra = per_vertex.as_ref().map(|a| a.readonly());
     let mut ro = o.try_readwrite().map_err(|_| raise(py, "ShapeError", "out: the array is read-only or already borrowed".into()))?;
@@ -313,9 +324,10 @@ fn transfer_into(
     let sn = rn.as_ref().map(|r| r.as_slice()).transpose()?;
     let sa = ra.as_ref().map(|r| r.as_slice()).transpose()?;
     render(py, || {
-        let albedo = match sa {
-            Some(a) => Albedo::PerVertex(a.to_vec()),
-            None => Albedo::Uniform(uniform),
+        let albedo = match (sa, channels) {
+            (Some(a), Some(c)) => Albedo::PerVertexChannels { channels: c, values: a.to_vec() },
+            (Some(a), None) => Albedo::PerVertex(a.to_vec()),
+            (None, _) => Albedo::Uniform(uniform),
         };
         let opts = TransferOptions { l_max, cs_phase, n_samples, offset, albedo };
         let plan = TransferPlan::new(&mesh(sv, sf, sn)?, &opts)?;

@@ -23,7 +23,7 @@ fn main() {
     };
     let planes: Vec<f32> = (0..w * h * n).map(|_| next()).collect();
     let light: Vec<f32> = (0..n * c).map(|_| next()).collect();
-    let img = TransferImage { width: w, height: h, n, planes, coverage: vec![1.0; w * h] };
+    let img = TransferImage { width: w, height: h, n, channels: 1, planes, coverage: vec![1.0; w * h] };
     let mut out = vec![0.0f32; w * h * c];
     for (label, threads) in [("1 thread", Threads::Count(1)), ("all threads", Threads::All)] {
         let mut times = Vec::new();

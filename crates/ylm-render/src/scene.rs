@@ -19,15 +19,28 @@ pub struct SceneBuilder {
     triangles: Vec<[u32; 3]>,
     /// (V,)
     albedo: Vec<f64>,
+    /// (V, 3)
+    colour: Vec<[f64; 3]>,
 }
 
-/// A finished scene: the mesh (with normals) and the albedo of each vertex.
+/// A finished scene: the mesh (with normals) and the albedo of each vertex, grey and in
+/// colour.
 #[derive(Debug, Clone)]
 pub struct Scene {
     /// The triangles, with unit vertex normals.
     pub mesh: Mesh,
-    /// Diffuse albedo per vertex, (V,).
+    /// Diffuse albedo per vertex, (V,): the shape's value, or the mean of a painted colour.
     pub albedo: Vec<f64>,
+    /// Linear RGB albedo per vertex, (V, 3): `[a, a, a]` for a shape of albedo `a` unless
+    /// [`SceneBuilder::paint`]ed (for `crate::Albedo::PerVertexChannels`).
+    pub colour: Vec<[f64; 3]>,
+}
+
+impl Scene {
+    /// The colour albedo as `crate::Albedo::PerVertexChannels` values, (V, 3) flattened.
+    pub fn colour_flat(&self) -> Vec<f64> {
+        self.colour.iter().flatten().copied().collect()
+    }
 }
 
 fn normalise(v: [f64; 3]) -> [f64; 3] {
@@ -58,6 +71,7 @@ impl SceneBuilder {
                 self.positions.push(f(s, t));
                 self.normals.push(normalise(g(s, t)));
                 self.albedo.push(albedo);
+                self.colour.push([albedo; 3]);
             }
         }
         let row = nu as u32 + 1;
@@ -152,13 +166,25 @@ impl SceneBuilder {
         self.positions.len()
     }
 
+    /// Give the vertices `vertices` (e.g. `start..self.n_vertices()` around adding a shape)
+    /// the linear RGB albedo `rgb`; their grey albedo becomes its mean.
+    ///
+    /// # Panics
+    /// If the range goes past the vertices added so far.
+    pub fn paint(&mut self, vertices: std::ops::Range<usize>, rgb: [f64; 3]) -> &mut Self {
+        let mean = (rgb[0] + rgb[1] + rgb[2]) / 3.0;
+        self.colour[vertices.clone()].fill(rgb);
+        self.albedo[vertices].fill(mean);
+        self
+    }
+
     /// The finished scene.
     ///
     /// # Errors
     /// [`ylm_io::IoError`] if the scene is empty or has more than `u32::MAX` vertices.
     pub fn build(self) -> Result<Scene, ylm_io::IoError> {
         let mesh = Mesh::new(self.positions, self.triangles, Some(self.normals))?;
-        Ok(Scene { mesh, albedo: self.albedo })
+        Ok(Scene { mesh, albedo: self.albedo, colour: self.colour })
     }
 }
 
@@ -167,12 +193,18 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 }
 
 /// The demo scene: a sphere, an upright torus and a box on a ground plane, about 16k
-/// vertices. `+z` up; the ground is the square $[-3, 3]^2$ at $z = 0$.
+/// vertices. `+z` up; the ground is the square $[-3, 3]^2$ at $z = 0$. A grey ground (0.7)
+/// and box (0.8), a red sphere and a blue torus ([`Scene::colour`]; [`Scene::albedo`] holds
+/// their means), so that interreflection shows as colour bleeding.
 pub fn demo_scene() -> Scene {
     let mut s = SceneBuilder::new();
-    s.plane([0.0, 0.0, 0.0], 6.0, 96, 0.6)
-        .sphere([-1.1, 0.5, 0.75], 0.75, 32, 64, 0.8)
-        .torus([1.0, -0.5, 0.8], [0.0, 1.0, 0.0], 0.55, 0.25, 64, 24, 0.8)
-        .cuboid([0.2, 0.9, 0.0], [1.2, 1.9, 0.9], 10, 0.8);
+    s.plane([0.0, 0.0, 0.0], 6.0, 96, 0.7);
+    let a = s.n_vertices();
+    s.sphere([-1.1, 0.5, 0.75], 0.75, 32, 64, 0.8);
+    let b = s.n_vertices();
+    s.torus([1.0, -0.5, 0.8], [0.0, 1.0, 0.0], 0.55, 0.25, 64, 24, 0.8);
+    let c = s.n_vertices();
+    s.cuboid([0.2, 0.9, 0.0], [1.2, 1.9, 0.9], 10, 0.8);
+    s.paint(a..b, [0.85, 0.12, 0.08]).paint(b..c, [0.1, 0.3, 0.85]);
     s.build().expect("the demo scene is a valid mesh")
 }

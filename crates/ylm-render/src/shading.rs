@@ -15,9 +15,14 @@
 //! gives the same image; the per-pixel buffer is what a deferred renderer keeps, and what
 //! the shading benchmark measures.
 //!
+//! A transfer with C colour channels (V, n, C) (a coloured albedo, `crate::Albedo`) shades
+//! channel by channel, $B_{p,c} = \sum_i T_{p,i,c} L_{i,c}$: [`trace_channels`] keeps all
+//! n·C values per pixel, and [`shade_into`] takes either kind of image.
+//!
 //! # Layout of a [`TransferImage`]
-//! `planes`: `(H, n, W)` `f32`, row-planar: for image row `y`, `n` contiguous runs of `W`
-//! values, one per coefficient. The shading kernel streams each run with SIMD, and rows are
+//! `planes`: `(H, n·C, W)` `f32`, row-planar: for image row `y`, `n·C` contiguous runs of
+//! `W` values, one per coefficient and channel (index $i\,C + c$; C = 1 for a (V, n)
+//! transfer). The shading kernel streams each run with SIMD, and rows are
 //! independent, so rows go to threads; results do not depend on the thread count.
 
 use crate::bvh::Bvh;
@@ -62,9 +67,11 @@ pub struct TransferImage {
     pub width: usize,
     /// H.
     pub height: usize,
-    /// n, coefficients per pixel.
+    /// n, SH coefficients per pixel and channel.
     pub n: usize,
-    /// `(H, n, W)` `f32`.
+    /// C, the transfer's channels (1 for a (V, n) transfer).
+    pub channels: usize,
+    /// `(H, n·C, W)` `f32`.
     pub planes: Vec<f32>,
     /// Fraction of each pixel's samples that hit the mesh, `(H, W)` `f32` (an alpha mask).
     pub coverage: Vec<f32>,
@@ -89,6 +96,23 @@ pub fn trace(
     camera: &Camera,
     opts: &TraceOptions,
 ) -> Result<TransferImage, RenderError> {
+    trace_channels(bvh, triangles, transfer, n, 1, camera, opts)
+}
+
+/// [`trace`] for a transfer of C channels, (V, n, C) `f64` row-major (channel last); misses
+/// store $y_i(\mathbf d)$ in every channel.
+///
+/// # Errors
+/// As [`trace`], and [`RenderError::InvalidArgument`] for C outside 1..=4.
+pub fn trace_channels(
+    bvh: &Bvh,
+    triangles: &[[u32; 3]],
+    transfer: &[f64],
+    n: usize,
+    channels: usize,
+    camera: &Camera,
+    opts: &TraceOptions,
+) -> Result<TransferImage, RenderError> {
     let (w, h, k) = (opts.width, opts.height, opts.supersample);
     let bad = |name: &'static str, message: String| RenderError::InvalidArgument { name, message };
     if w == 0 || h == 0 || w.saturating_mul(h) > MAX_PIXELS {
@@ -101,12 +125,17 @@ pub fn trace(
     if n == 0 || l * l != n {
         return Err(bad("n", format!("{n}; expected a square (l_max + 1)²")));
     }
+    if !(1..=4).contains(&channels) {
+        return Err(bad("channels", format!("{channels}; expected 1..=4")));
+    }
+    let shape = if channels == 1 { format!("{n}") } else { format!("{n}, {channels}") };
+    let (sh_n, n) = (n, n * channels); // n is the row length from here on
     if transfer.len() % n != 0 {
-        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n})"), expected: (transfer.len() / n + 1) * n, got: transfer.len() });
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape})"), expected: (transfer.len() / n + 1) * n, got: transfer.len() });
     }
     let nv = transfer.len() / n;
     if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
-        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n}) for triangle {t:?}"), expected: (t.iter().max().copied().unwrap_or(0) as usize + 1) * n, got: transfer.len() });
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape}) for triangle {t:?}"), expected: (t.iter().max().copied().unwrap_or(0) as usize + 1) * n, got: transfer.len() });
     }
     let eval = ShEval::<f64>::new(l - 1, opts.cs_phase, false)?;
     let mut planes = vec![0.0f32; h * n * w];
@@ -145,10 +174,11 @@ pub fn trace(
             cov[x] = (hits as f64 * inv) as f32;
         }
         if !miss_px.is_empty() {
-            let mut y_vals = vec![0.0f64; miss_px.len() * n];
+            let mut y_vals = vec![0.0f64; miss_px.len() * sh_n];
             eval.eval_xyz_into(&miss_dirs, &mut y_vals, None, Threads::Count(1))?;
-            for (x, yv) in miss_px.iter().zip(y_vals.chunks_exact(n)) {
-                acc[x * n..(x + 1) * n].iter_mut().zip(yv).for_each(|(a, y)| *a += inv * y);
+            for (x, yv) in miss_px.iter().zip(y_vals.chunks_exact(sh_n)) {
+                let a = acc[x * n..(x + 1) * n].chunks_exact_mut(channels);
+                a.zip(yv).for_each(|(a, y)| a.iter_mut().for_each(|a| *a += inv * y));
             }
         }
         for i in 0..n {
@@ -160,7 +190,7 @@ pub fn trace(
     };
     let work = planes.par_chunks_mut(n * w).zip(coverage.par_chunks_mut(w)).enumerate();
     ylm_core::parallel::install(opts.threads, || work.try_for_each(row))?;
-    Ok(TransferImage { width: w, height: h, n, planes, coverage })
+    Ok(TransferImage { width: w, height: h, n: sh_n, channels, planes, coverage })
 }
 
 /// One image row: `out[x, c] = Σ_i light[i, c] · planes[i, x]`, `planes` (n, W), `out`
@@ -174,6 +204,64 @@ fn shade_row(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32])
         return;
     }
     shade_row_portable(planes, light, c, w, 0, out);
+}
+
+/// One image row of a C-channel image: `out[x, c] = Σ_i light[i, c] · planes[i·C + c, x]`,
+/// `planes` (n·C, W), `out` (W, C); AVX2 + FMA as [`shade_row`] (one load and one fused
+/// multiply-add per coefficient and channel).
+fn shade_row_channels(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { shade_row_channels_avx2(planes, light, c, w, out) };
+        return;
+    }
+    shade_row_channels_portable(planes, light, c, w, 0, out);
+}
+
+/// Pixels `x0..w` of [`shade_row_channels`], one at a time.
+fn shade_row_channels_portable(planes: &[f32], light: &[f32], c: usize, w: usize, x0: usize, out: &mut [f32]) {
+    let n = light.len() / c;
+    for x in x0..w {
+        for ch in 0..c {
+            let mut a = 0.0f32;
+            for i in 0..n {
+                a += light[i * c + ch] * planes[(i * c + ch) * w + x];
+            }
+            out[x * c + ch] = a;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn shade_row_channels_avx2(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    const B: usize = 16;
+    let n = light.len() / c;
+    assert!(planes.len() >= n * c * w && out.len() >= w * c && (1..=4).contains(&c));
+    let full = w / B * B;
+    let mut tmp = [0.0f32; B];
+    for x0 in (0..full).step_by(B) {
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        for i in 0..n {
+            for ch in 0..c {
+                // SAFETY: (i·C + ch)·w + x0 + 16 <= n·C·w, checked above.
+                let p = planes.as_ptr().add((i * c + ch) * w + x0);
+                let l = _mm256_set1_ps(*light.get_unchecked(i * c + ch));
+                acc[ch][0] = _mm256_fmadd_ps(l, _mm256_loadu_ps(p), acc[ch][0]);
+                acc[ch][1] = _mm256_fmadd_ps(l, _mm256_loadu_ps(p.add(8)), acc[ch][1]);
+            }
+        }
+        for ch in 0..c {
+            _mm256_storeu_ps(tmp.as_mut_ptr(), acc[ch][0]);
+            _mm256_storeu_ps(tmp.as_mut_ptr().add(8), acc[ch][1]);
+            for (k, v) in tmp.iter().enumerate() {
+                out[(x0 + k) * c + ch] = *v;
+            }
+        }
+    }
+    shade_row_channels_portable(planes, light, c, w, full, out);
 }
 
 /// Pixels `x0..w` of [`shade_row`], one at a time (also the tail of the AVX2 path).
@@ -222,14 +310,16 @@ unsafe fn shade_row_avx2(planes: &[f32], light: &[f32], c: usize, w: usize, out:
     shade_row_portable(planes, light, c, w, full, out);
 }
 
-/// $B_{p,c} = \sum_i T_{p,i} L_{i,c}$ for every pixel of `image`.
+/// $B_{p,c} = \sum_i T_{p,i} L_{i,c}$ for every pixel of `image`, or
+/// $\sum_i T_{p,i,c} L_{i,c}$ for an image of C channels.
 ///
 /// # Shapes
-/// `light`: (n, C) `f32`, C ≤ 4; `out`: (H, W, C) `f32`, interleaved.
+/// `light`: (n, C) `f32`, C ≤ 4; `out`: (H, W, C) `f32`, interleaved. The image has 1 or
+/// C channels.
 ///
 /// # Errors
-/// [`RenderError::ShapeMismatch`] for `light` or `out`; [`RenderError::InvalidArgument`]
-/// for C outside 1..=4.
+/// [`RenderError::ShapeMismatch`] for `light` or `out`, or an image whose channels are
+/// neither 1 nor C; [`RenderError::InvalidArgument`] for C outside 1..=4.
 pub fn shade_into(image: &TransferImage, light: &[f32], channels: usize, out: &mut [f32], threads: Threads) -> Result<(), RenderError> {
     let (w, h, n) = (image.width, image.height, image.n);
     if !(1..=4).contains(&channels) {
@@ -241,12 +331,23 @@ pub fn shade_into(image: &TransferImage, light: &[f32], channels: usize, out: &m
     if out.len() != w * h * channels {
         return Err(RenderError::ShapeMismatch { what: format!("out ({h}, {w}, {channels})"), expected: w * h * channels, got: out.len() });
     }
-    let row = |(planes, out): (&[f32], &mut [f32])| shade_row(planes, light, channels, w, out);
-    let rows = image.planes.chunks_exact(n * w).zip(out.chunks_exact_mut(w * channels));
+    let tc = image.channels;
+    if tc != 1 && tc != channels {
+        return Err(RenderError::ShapeMismatch { what: format!("light ({n}, {tc}) for a transfer image of {tc} channels"), expected: n * tc, got: light.len() });
+    }
+    let m = n * tc;
+    let row = |(planes, out): (&[f32], &mut [f32])| {
+        if tc == 1 {
+            shade_row(planes, light, channels, w, out)
+        } else {
+            shade_row_channels(planes, light, channels, w, out)
+        }
+    };
+    let rows = image.planes.chunks_exact(m * w).zip(out.chunks_exact_mut(w * channels));
     if threads.resolve() <= 1 {
         rows.for_each(row);
     } else {
-        let rows = image.planes.par_chunks_exact(n * w).zip(out.par_chunks_exact_mut(w * channels));
+        let rows = image.planes.par_chunks_exact(m * w).zip(out.par_chunks_exact_mut(w * channels));
         ylm_core::parallel::install(threads, || rows.for_each(row));
     }
     Ok(())
@@ -282,6 +383,30 @@ pub fn shade_vertices(transfer: &[f64], n: usize, light: &[f64], channels: usize
             for (ch, oc) in o.iter_mut().enumerate() {
                 *oc += ti * light[i * channels + ch];
             }
+        }
+    }
+    Ok(out)
+}
+
+/// Per-vertex exit radiance of a C-channel transfer, $B_{v,c} = \sum_i T_{v,i,c} L_{i,c}$.
+///
+/// # Shapes
+/// `transfer`: (V, n, C) `f64`; `light`: (n, C) `f64`; result (V, C).
+///
+/// # Errors
+/// [`RenderError::ShapeMismatch`] when `light` is not (n, C) or `transfer` not (V, n, C).
+pub fn shade_vertices_channels(transfer: &[f64], n: usize, light: &[f64], channels: usize) -> Result<Vec<f64>, RenderError> {
+    let m = n * channels;
+    if n == 0 || channels == 0 || light.len() != m {
+        return Err(RenderError::ShapeMismatch { what: format!("light ({n}, {channels})"), expected: m, got: light.len() });
+    }
+    if transfer.len() % m != 0 {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {n}, {channels})"), expected: (transfer.len() / m + 1) * m, got: transfer.len() });
+    }
+    let mut out = vec![0.0; transfer.len() / n];
+    for (t, o) in transfer.chunks_exact(m).zip(out.chunks_exact_mut(channels)) {
+        for (t, l) in t.chunks_exact(channels).zip(light.chunks_exact(channels)) {
+            o.iter_mut().zip(t).zip(l).for_each(|((o, t), l)| *o += t * l);
         }
     }
     Ok(out)

@@ -43,6 +43,16 @@
 //!
 //! Vertices with a zero normal (no triangle uses them, see `ylm_io::mesh`) get a zero row.
 //!
+//! # Colour: C channels
+//!
+//! With an albedo per colour channel ([`Albedo::UniformChannels`],
+//! [`Albedo::PerVertexChannels`]), $\rho_p$ becomes $\rho_{p,c}$ and the transfer has C
+//! channels, (V, n, C), channel last: $B_{p,c} = \sum_i T_{p,i,c} L_{i,c}$. The unshadowed and
+//! shadowed transfer are the albedo-free integral times $\rho_{p,c}$ (one set of rays); the
+//! bounces gather channel $c$ of the previous pass, so colour bleeds (a red wall reddens
+//! what it lights) and the channels are not multiples of one another. Channel $c$ is bit
+//! for bit the transfer baked with the scalar albedo $\rho_{\cdot,c}$.
+//!
 //! # Parallelism, determinism, checkpoints
 //!
 //! Every vertex's row is computed by the same sequential code (samples in a fixed order), so
@@ -91,6 +101,8 @@ use ylm_io::mesh::Mesh;
 pub const CHUNK: usize = 64;
 /// Most sample directions a plan accepts.
 pub const MAX_SAMPLES: usize = 1 << 22;
+/// Most albedo (and transfer) channels.
+pub const MAX_CHANNELS: usize = 4;
 
 /// Diffuse albedo ρ (reflectance, usually in [0, 1]).
 #[derive(Debug, Clone, PartialEq)]
@@ -99,6 +111,29 @@ pub enum Albedo {
     Uniform(f64),
     /// One value per vertex, (V,) `f64`.
     PerVertex(Vec<f64>),
+    /// One value per colour channel for every vertex, (C,) `f64` (e.g. RGB): the transfer
+    /// then has C channels, (V, n, C).
+    UniformChannels(Vec<f64>),
+    /// One value per vertex and channel, (V, C) `f64` row-major: the transfer has C
+    /// channels, (V, n, C).
+    PerVertexChannels {
+        /// C ≥ 1.
+        channels: usize,
+        /// (V, C).
+        values: Vec<f64>,
+    },
+}
+
+impl Albedo {
+    /// Channels C of the transfer this albedo gives: 1 for [`Albedo::Uniform`] and
+    /// [`Albedo::PerVertex`] (a (V, n) transfer), else the albedo's channel count.
+    pub fn channels(&self) -> usize {
+        match self {
+            Albedo::Uniform(_) | Albedo::PerVertex(_) => 1,
+            Albedo::UniformChannels(a) => a.len(),
+            Albedo::PerVertexChannels { channels, .. } => *channels,
+        }
+    }
 }
 
 /// Settings of a [`TransferPlan`].
@@ -185,8 +220,10 @@ pub struct TransferPlan {
     triangles: Vec<[u32; 3]>,
     /// (V, 3), unit or zero
     normals: Vec<[f64; 3]>,
-    /// (V,)
+    /// (V, C)
     albedo: Vec<f64>,
+    /// C, the transfer's channels (1 for a scalar albedo).
+    channels: usize,
     l_max: usize,
     cs_phase: bool,
     /// (l_max + 1,): clamped-cosine $\hat a_l$
@@ -233,19 +270,30 @@ impl TransferPlan {
                 message: format!("{}; expected a finite value >= 0 (a fraction of the bounding-box diagonal)", opts.offset),
             });
         }
+        let channels = opts.albedo.channels();
+        if !(1..=MAX_CHANNELS).contains(&channels) {
+            return Err(RenderError::InvalidArgument {
+                name: "albedo",
+                message: format!("{channels} channels; expected 1..={MAX_CHANNELS}"),
+            });
+        }
         let albedo = match &opts.albedo {
             Albedo::Uniform(a) => vec![*a; nv],
-            Albedo::PerVertex(a) => {
-                if a.len() != nv {
-                    return Err(RenderError::ShapeMismatch { what: "albedo (V,)".into(), expected: nv, got: a.len() });
+            Albedo::UniformChannels(a) => a.repeat(nv),
+            Albedo::PerVertex(a) | Albedo::PerVertexChannels { values: a, .. } => {
+                if a.len() != nv * channels {
+                    let what = if channels == 1 { "albedo (V,)".into() } else { format!("albedo (V, {channels})") };
+                    return Err(RenderError::ShapeMismatch { what, expected: nv * channels, got: a.len() });
                 }
                 a.clone()
             }
         };
-        if let Some(v) = albedo.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
+        if let Some(k) = albedo.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
+            let (v, c) = (k / channels, k % channels);
+            let at = if channels == 1 { String::new() } else { format!(" in channel {c}") };
             return Err(RenderError::InvalidArgument {
                 name: "albedo",
-                message: format!("vertex {v} has albedo {}; expected a finite value >= 0", albedo[v]),
+                message: format!("vertex {v} has albedo {}{at}; expected a finite value >= 0", albedo[k]),
             });
         }
         let normals: Vec<[f64; 3]> = match &mesh.normals {
@@ -277,6 +325,7 @@ impl TransferPlan {
             triangles: mesh.triangles.clone(),
             normals,
             albedo,
+            channels,
             l_max: opts.l_max,
             cs_phase: opts.cs_phase,
             a_hat,
@@ -293,9 +342,20 @@ impl TransferPlan {
         self.positions.len()
     }
 
-    /// Values per vertex, $n = (l_{max}+1)^2$.
+    /// SH coefficients per vertex and channel, $n = (l_{max}+1)^2$.
     pub fn n(&self) -> usize {
         (self.l_max + 1) * (self.l_max + 1)
+    }
+
+    /// Channels C of the transfer: 1 for a scalar albedo (rows (n,)), else the albedo's
+    /// (rows (n, C), channel last).
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Values per vertex row, n·C.
+    pub fn row_len(&self) -> usize {
+        self.n() * self.channels
     }
 
     /// The largest degree.
@@ -331,8 +391,9 @@ impl TransferPlan {
     /// Compute one pass for the vertices `range` into `out`.
     ///
     /// # Shapes
-    /// `out`: (range.len(), n) `f64`, row-major, index $i = l(l+1)+m$ last;
-    /// for [`Pass::Bounce`], `previous`: (V, n).
+    /// `out`: (range.len(), n) `f64` row-major, index $i = l(l+1)+m$ last, or
+    /// (range.len(), n, C) with C = [`Self::channels`] > 1; for [`Pass::Bounce`],
+    /// `previous`: (V, n) or (V, n, C).
     ///
     /// # Errors
     /// [`RenderError::InvalidArgument`] for a range outside `0..V`;
@@ -343,7 +404,7 @@ impl TransferPlan {
         self.run_pass(pass, range, out, ctl, 0, total)
     }
 
-    /// The whole transfer (V, n) of one kind (the sum of [`Self::bake_passes`]).
+    /// The whole transfer (V, n), or (V, n, C) for C > 1 channels, of one kind (the sum of [`Self::bake_passes`]).
     ///
     /// # Errors
     /// [`RenderError::Cancelled`].
@@ -356,12 +417,12 @@ impl TransferPlan {
         Ok(total)
     }
 
-    /// The passes of a bake, each (V, n): `[T^U]`, `[T^S]`, or `[T^S, T^1, ..., T^{N_b}]`.
+    /// The passes of a bake, each (V, n) or (V, n, C): `[T^U]`, `[T^S]`, or `[T^S, T^1, ..., T^{N_b}]`.
     ///
     /// # Errors
     /// [`RenderError::Cancelled`].
     pub fn bake_passes(&self, kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<Vec<f64>>, RenderError> {
-        let (nv, n) = (self.n_vertices(), self.n());
+        let (nv, n) = (self.n_vertices(), self.row_len());
         let n_passes = match kind {
             TransferKind::Unshadowed | TransferKind::Shadowed => 1,
             TransferKind::Interreflected { bounces } => 1 + bounces,
@@ -390,7 +451,7 @@ impl TransferPlan {
         done_before: usize,
         total: usize,
     ) -> Result<(), RenderError> {
-        let (nv, n) = (self.n_vertices(), self.n());
+        let (nv, n) = (self.n_vertices(), self.row_len());
         if range.start > range.end || range.end > nv {
             return Err(RenderError::InvalidArgument {
                 name: "range",
@@ -398,11 +459,11 @@ impl TransferPlan {
             });
         }
         if out.len() != range.len() * n {
-            return Err(RenderError::ShapeMismatch { what: format!("out ({}, {n})", range.len()), expected: range.len() * n, got: out.len() });
+            return Err(RenderError::ShapeMismatch { what: format!("out ({}, {})", range.len(), self.shape_tail()), expected: range.len() * n, got: out.len() });
         }
         if let Pass::Bounce { previous } = pass {
             if previous.len() != nv * n {
-                return Err(RenderError::ShapeMismatch { what: format!("previous pass ({nv}, {n})"), expected: nv * n, got: previous.len() });
+                return Err(RenderError::ShapeMismatch { what: format!("previous pass ({nv}, {})", self.shape_tail()), expected: nv * n, got: previous.len() });
             }
         }
         let done = AtomicUsize::new(0);
@@ -443,25 +504,73 @@ impl TransferPlan {
         }
     }
 
-    /// $T^U$ for the vertices `first..` filling `rows` (k, n).
+    /// $T^U$ for the vertices `first..` filling `rows` (k, n) or (k, n, C).
     fn unshadowed_rows(&self, first: usize, rows: &mut [f64]) -> Result<(), RenderError> {
-        let n = self.n();
-        let count = rows.len() / n;
+        let (n, nc) = (self.n(), self.channels);
+        let count = rows.len() / (n * nc);
         let normals = &self.normals[first..first + count];
         // Zero normals (unused vertices) get +z for the evaluation, then a zero row.
         let xyz: Vec<f64> =
             normals.iter().flat_map(|v| if dot(*v, *v) > 0.0 { *v } else { [0.0, 0.0, 1.0] }).collect();
-        self.eval.eval_xyz_into(&xyz, rows, None, Threads::Count(1))?;
-        for (k, row) in rows.chunks_exact_mut(n).enumerate() {
+        if nc == 1 {
+            self.eval.eval_xyz_into(&xyz, rows, None, Threads::Count(1))?;
+        } else {
+            let mut y = vec![0.0; count * n];
+            self.eval.eval_xyz_into(&xyz, &mut y, None, Threads::Count(1))?;
+            for (row, y) in rows.chunks_exact_mut(n * nc).zip(y.chunks_exact(n)) {
+                for (r, y) in row.chunks_exact_mut(nc).zip(y) {
+                    r.fill(*y);
+                }
+            }
+        }
+        for (k, row) in rows.chunks_exact_mut(n * nc).enumerate() {
             let v = first + k;
             let nz = dot(self.normals[v], self.normals[v]) > 0.0;
-            let s = if nz { self.albedo[v] / PI } else { 0.0 };
-            for l in 0..=self.l_max {
-                let a = s * self.a_hat[l];
-                row[l * l..(l + 1) * (l + 1)].iter_mut().for_each(|x| *x *= a);
+            for c in 0..nc {
+                let s = if nz { self.albedo[v * nc + c] / PI } else { 0.0 };
+                for l in 0..=self.l_max {
+                    let a = s * self.a_hat[l];
+                    (l * l..(l + 1) * (l + 1)).for_each(|i| row[i * nc + c] *= a);
+                }
             }
         }
         Ok(())
+    }
+
+    /// "n" or "n, C": the shape of a row, for messages.
+    fn shape_tail(&self) -> String {
+        if self.channels == 1 {
+            format!("{}", self.n())
+        } else {
+            format!("{}, {}", self.n(), self.channels)
+        }
+    }
+
+    /// Multiply the row (n, C) by $4\rho_{v,c}/N$ channel by channel, where the first n
+    /// entries of `row` hold the albedo-free sums (n,); C = 1 is the plain scaling.
+    fn scale_row(&self, v: usize, row: &mut [f64], sums_first: bool) {
+        let nc = self.channels;
+        let rho = &self.albedo[v * nc..(v + 1) * nc];
+        let n_samples = self.samples.len() as f64;
+        if nc == 1 {
+            // (rho / pi) * (4 pi / N)
+            let scale = 4.0 * rho[0] / n_samples;
+            row.iter_mut().for_each(|r| *r *= scale);
+            return;
+        }
+        let mut scale = [0.0; MAX_CHANNELS];
+        scale.iter_mut().zip(rho).for_each(|(s, r)| *s = 4.0 * r / n_samples);
+        if sums_first {
+            // Backwards, so each sum is read before its slot i·C + c ≥ i is written.
+            for i in (0..self.n()).rev() {
+                let a = row[i];
+                (0..nc).for_each(|c| row[i * nc + c] = a * scale[c]);
+            }
+        } else {
+            for r in row.chunks_exact_mut(nc) {
+                r.iter_mut().zip(&scale).for_each(|(r, s)| *r *= s);
+            }
+        }
     }
 
     /// Ray origin and normal of vertex `v`, or `None` for a zero normal.
@@ -475,11 +584,11 @@ impl TransferPlan {
         Some(([0, 1, 2].map(|c| p[c] + self.epsilon * nrm[c]), nrm))
     }
 
-    /// $T^S$ of vertex `v` into `row` (n,).
+    /// $T^S$ of vertex `v` into `row` (n,) or (n, C).
     fn shadowed_row(&self, v: usize, row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(v) else { return };
-        let n = row.len();
+        let n = self.n();
         // Visibility first, cast as packets of nearby directions (the same answers as one
         // ray at a time); then the sum in sample order.
         let mut visible = vec![false; self.samples.len()];
@@ -501,14 +610,14 @@ impl TransferPlan {
                 continue;
             }
             let y = &self.sh[s * n..(s + 1) * n];
-            row.iter_mut().zip(y).for_each(|(r, y)| *r += h * y);
+            row[..n].iter_mut().zip(y).for_each(|(r, y)| *r += h * y);
         }
-        // (rho / pi) * (4 pi / N)
-        let scale = 4.0 * self.albedo[v] / self.samples.len() as f64;
-        row.iter_mut().for_each(|r| *r *= scale);
+        // The visibility integral is the same for every channel; the albedo scales it.
+        self.scale_row(v, row, true);
     }
 
-    /// $T^{b+1}$ of vertex `v` from the previous pass into `row` (n,).
+    /// $T^{b+1}$ of vertex `v` from the previous pass into `row` (n,) or (n, C): each
+    /// channel gathers its own previous pass (the bounces mix albedos channel by channel).
     fn bounce_row(&self, v: usize, previous: &[f64], row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(v) else { return };
@@ -534,7 +643,6 @@ impl TransferPlan {
                 row.iter_mut().zip(q).for_each(|(r, q)| *r += wk * q);
             }
         }
-        let scale = 4.0 * self.albedo[v] / self.samples.len() as f64;
-        row.iter_mut().for_each(|r| *r *= scale);
+        self.scale_row(v, row, false);
     }
 }

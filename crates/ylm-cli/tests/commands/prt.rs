@@ -220,3 +220,58 @@ fn render_shades_the_exit_radiance_and_checks_its_inputs() {
     assert!(!d.join("x.png").exists());
     std::fs::remove_dir_all(d).unwrap();
 }
+
+#[test]
+fn a_coloured_albedo_bakes_channels_that_each_equal_a_scalar_bake_and_renders_them() {
+    let d = dir("colour");
+    let mesh = d.join("scene.obj");
+    write(&mesh, &scene_obj(8, true));
+    let args = ["prt", "--mode", "interreflected", "--bounces", "1", "--rays", "64", "--l-max", "2", "--up", "z", "--no-progress", "-o"];
+    let rgb = [0.8, 0.5, 0.25];
+    let t = d.join("rgb.npz");
+    let o = run_ok(ylm().args(args).arg(&t).args(["--albedo", "0.8, 0.5,0.25"]).arg(&mesh));
+    assert!(o.contains("3 channels"), "{o}");
+    let npz = ylm_io::npz::read(&t).unwrap();
+    let (nv, n) = (npz.get("vertices").unwrap().shape[0], 9);
+    assert_eq!(npz.get("transfer").unwrap().shape, [nv, n, 3]);
+    assert_eq!(npz.get("albedo").unwrap().shape, [nv, 3]);
+    assert_eq!(f64s(npz.get("albedo").unwrap())[..6], [0.8, 0.5, 0.25, 0.8, 0.5, 0.25]);
+    let NpyData::Str(conv) = &npz.get("conventions").unwrap().data else { panic!("conventions is not a string") };
+    let conv: serde_json::Value = serde_json::from_str(&conv[0]).unwrap();
+    assert_eq!((conv["channels"].clone(), conv["albedo"].clone()), (serde_json::json!(3), serde_json::json!(rgb)));
+    let colour = f64s(npz.get("transfer").unwrap());
+    // The oracle: a scalar bake per channel, the same bits.
+    for (c, rho) in rgb.iter().enumerate() {
+        let one = d.join(format!("c{c}.npz"));
+        run_ok(ylm().args(args).arg(&one).args(["--albedo", &rho.to_string()]).arg(&mesh));
+        let scalar = f64s(ylm_io::npz::read(&one).unwrap().get("transfer").unwrap());
+        let got: Vec<f64> = colour.iter().skip(c).step_by(3).copied().collect();
+        assert!(got.iter().zip(&scalar).all(|(a, b)| a.to_bits() == b.to_bits()), "channel {c}");
+    }
+    // Rendered under a constant white light the lit pixels are (ρ_r, ρ_g, ρ_b)-coloured:
+    // r : g : b = 0.8 : 0.5 : 0.25 wherever no bounce light arrives (one channel's ratio to
+    // another differs only by the bounce, which is ρ² there), so every lit pixel keeps r > g > b.
+    let light = d.join("light.json");
+    let l00 = (4.0 * PI).sqrt();
+    write(&light, &format!("{{\"l_max\": 0, \"channels\": [\"Y\"], \"coefficients\": [[{l00}]], \"conventions\": {{\"cs_phase\": true, \"up\": \"+Z\", \"quantity\": \"radiance\"}}}}"));
+    let img = d.join("frame.pfm");
+    let o = ylm().args(["render", "--size", "40x30", "--background", "black", "--elevation", "50", "--transfer"]).arg(&t).arg("--light").arg(&light).arg("-o").arg(&img).arg(&mesh).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("one-channel light"));
+    let im = ylm_io::pfm::read(&img).unwrap();
+    let lit: Vec<&[f32]> = im.data.chunks_exact(3).filter(|p| p[0] > 0.0).collect();
+    assert!(lit.len() > 200, "{} lit pixels", lit.len());
+    assert!(lit.iter().all(|p| p[0] > p[1] && p[1] > p[2] && p[2] > 0.0), "not coloured as the albedo");
+    // a two-channel light cannot light a three-channel transfer
+    let two = d.join("two.json");
+    write(&two, &format!("{{\"l_max\": 0, \"channels\": [\"A\",\"B\"], \"coefficients\": [[{l00}, {l00}]], \"conventions\": {{\"quantity\": \"radiance\"}}}}"));
+    let e = run_err(ylm().args(["render", "--transfer"]).arg(&t).arg("--light").arg(&two).arg("-o").arg(d.join("x.png")).arg(&mesh));
+    assert!(e.contains("2 channels") && e.contains("3"), "{e}");
+    // bad --albedo values are refused by name
+    for bad in ["1,2,3,4,5", "-0.5", "0.5,x", "nan"] {
+        let e = run_err(ylm().args(args).arg(d.join("x.npz")).arg(format!("--albedo={bad}")).arg(&mesh));
+        assert!(e.contains("--albedo") && e.contains("expected"), "{bad}: {e}");
+    }
+    assert!(!d.join("x.png").exists() && !d.join("x.npz").exists());
+    std::fs::remove_dir_all(d).unwrap();
+}

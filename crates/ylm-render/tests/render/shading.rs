@@ -57,7 +57,7 @@ fn the_kernel_equals_a_plain_sum_and_threads_do_not_change_bits() {
     let (w, h, n, c) = (131, 7, 25, 3); // a width that is not a multiple of the block
     let planes: Vec<f32> = (0..w * h * n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
     let light: Vec<f32> = (0..n * c).map(|_| rng.range(-1.0, 1.0) as f32).collect();
-    let img = TransferImage { width: w, height: h, n, planes, coverage: vec![1.0; w * h] };
+    let img = TransferImage { width: w, height: h, n, channels: 1, planes, coverage: vec![1.0; w * h] };
     let one = shading::shade(&img, &light, c, Threads::Count(1)).unwrap();
     let two = shading::shade(&img, &light, c, Threads::Count(2)).unwrap();
     let seven = shading::shade(&img, &light, c, Threads::Count(7)).unwrap();
@@ -145,7 +145,10 @@ fn the_camera_looks_where_it_says() {
 fn procedural_shapes_face_out_with_unit_normals() {
     let scene = demo_scene();
     let m = &scene.mesh;
-    assert!(m.n_vertices() > 10_000 && scene.albedo.len() == m.n_vertices());
+    assert!(m.n_vertices() > 10_000 && scene.albedo.len() == m.n_vertices() && scene.colour.len() == m.n_vertices());
+    // a red sphere and a blue torus among greys; the grey albedo is each colour's mean
+    assert!(scene.colour.iter().any(|c| c[0] > 4.0 * c[1]) && scene.colour.iter().any(|c| c[2] > 2.0 * c[0]));
+    assert!(scene.colour.iter().zip(&scene.albedo).all(|(c, a)| ((c[0] + c[1] + c[2]) / 3.0 - a).abs() < 1e-15));
     let normals = m.normals.as_ref().unwrap();
     for n in normals {
         assert!(((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-12);
@@ -171,4 +174,38 @@ fn procedural_shapes_face_out_with_unit_normals() {
     let sh = plan.bake(TransferKind::Shadowed, &BakeControl::default()).unwrap();
     let worst = u.iter().zip(&sh).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(worst < 2e-4, "{worst}");
+}
+
+#[test]
+fn a_colour_transfer_shades_each_channel_as_its_own_scalar_transfer() {
+    let scene = small_scene();
+    let (nv, n, c) = (scene.mesh.n_vertices(), 16, 3);
+    let mut rng = Rng::new(RNG_SEED + 7);
+    let transfer: Vec<f64> = (0..nv * n * c).map(|_| rng.range(-1.0, 1.0)).collect(); // (V, n, C)
+    let light: Vec<f64> = (0..n * c).map(|_| rng.range(-1.0, 1.0)).collect(); // (n, C)
+    let light32: Vec<f32> = light.iter().map(|&x| x as f32).collect();
+    let column = |a: &[f64], k: usize| -> Vec<f64> { a.iter().skip(k).step_by(c).copied().collect() };
+    let bvh = Bvh::new(&scene.mesh.positions, &scene.mesh.triangles).unwrap();
+    let cam = Camera::orbit(scene.mesh.bounds().unwrap(), [0.0, 0.0, 1.0], 20.0, 30.0, 50.0).unwrap();
+    let opts = TraceOptions { width: 37, height: 23, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::Count(2) };
+    let img = shading::trace_channels(&bvh, &scene.mesh.triangles, &transfer, n, c, &cam, &opts).unwrap();
+    assert_eq!((img.n, img.channels, img.planes.len()), (n, c, 23 * n * c * 37));
+    let out = shading::shade(&img, &light32, c, Threads::Count(2)).unwrap();
+    let per_vertex = shading::shade_vertices_channels(&transfer, n, &light, c).unwrap();
+    for k in 0..c {
+        // The oracle: channel k alone, traced and shaded as a one-channel transfer.
+        let t_k = column(&transfer, k);
+        let l_k: Vec<f32> = column(&light, k).iter().map(|&x| x as f32).collect();
+        let one = shading::trace(&bvh, &scene.mesh.triangles, &t_k, n, &cam, &opts).unwrap();
+        let want = shading::shade(&one, &l_k, 1, Threads::Count(1)).unwrap();
+        let got: Vec<f32> = out.iter().skip(k).step_by(c).copied().collect();
+        assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "image channel {k}");
+        let want = shading::shade_vertices(&t_k, n, &column(&light, k), 1).unwrap();
+        assert!(column(&per_vertex, k).iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "vertex channel {k}");
+    }
+    assert!(out.iter().any(|&v| v != 0.0));
+    // A 3-channel image takes a 3-channel light (or none other than 1 channel in the image).
+    assert!(shading::shade(&img, &light32[..2 * n], 2, Threads::Count(1)).is_err());
+    assert!(shading::trace_channels(&bvh, &scene.mesh.triangles, &transfer, n, 5, &cam, &opts).is_err());
+    assert!(shading::shade_vertices_channels(&transfer[1..], n, &light, c).is_err());
 }

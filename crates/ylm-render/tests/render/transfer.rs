@@ -396,3 +396,63 @@ fn albedo_per_vertex_zero_normals_and_bad_options() {
     let bad_mesh = Mesh { positions: vec![[0.0; 3]], triangles: vec![[0, 0, 5]], normals: None };
     assert!(matches!(TransferPlan::new(&bad_mesh, &opts(2, 64, 1.0)), Err(RenderError::Mesh(_))));
 }
+
+/// Channel `c` of (V, C) values as (V,).
+fn channel(values: &[f64], channels: usize, c: usize) -> Vec<f64> {
+    values.iter().skip(c).step_by(channels).copied().collect()
+}
+
+#[test]
+fn colour_albedo_bakes_each_channel_as_its_scalar_albedo_and_bleeds_colour() {
+    let n_plane = plane(3.0, 6).0.len();
+    let m = scene();
+    let nv = m.n_vertices();
+    // A grey-ish plane under a red-magenta sphere whose green albedo is zero.
+    let (rho_plane, rho_sphere) = ([0.9, 0.8, 0.7], [0.8, 0.0, 0.3]);
+    let rgb: Vec<f64> = (0..nv).flat_map(|v| if v < n_plane { rho_plane } else { rho_sphere }).collect();
+    let colour = |albedo| TransferPlan::new(&m, &TransferOptions { albedo, ..opts(3, 128, 1.0) }).unwrap();
+    let plan = colour(Albedo::PerVertexChannels { channels: 3, values: rgb.clone() });
+    assert_eq!((plan.channels(), plan.row_len()), (3, 3 * plan.n()));
+    let n = plan.n();
+    for kind in [TransferKind::Unshadowed, TransferKind::Shadowed, TransferKind::Interreflected { bounces: 2 }] {
+        let t = plan.bake(kind, &ctl()).unwrap();
+        assert_eq!(t.len(), nv * n * 3);
+        for c in 0..3 {
+            // The oracle: a scalar bake with that channel's albedo. Same arithmetic, same bits.
+            let scalar = colour(Albedo::PerVertex(channel(&rgb, 3, c))).bake(kind, &ctl()).unwrap();
+            let got = channel(&t, 3, c);
+            assert!(got.iter().zip(&scalar).all(|(a, b)| a.to_bits() == b.to_bits()), "{kind:?} channel {c}");
+        }
+    }
+    // Uniform channels are the per-vertex channels repeated.
+    let kind = TransferKind::Interreflected { bounces: 1 };
+    let uniform = colour(Albedo::UniformChannels(vec![0.5, 0.25])).bake(kind, &ctl()).unwrap();
+    let repeated = colour(Albedo::PerVertexChannels { channels: 2, values: [0.5, 0.25].repeat(nv) }).bake(kind, &ctl()).unwrap();
+    assert!(uniform.iter().zip(&repeated).all(|(a, b)| a.to_bits() == b.to_bits()));
+    // Colour bleeding. The plane cannot see itself, so its first bounce is gathered from the
+    // sphere's shadowed transfer, ρ_sphere,c × (the same visibility integral for every c), then
+    // scaled by ρ_plane,c: channel by channel T¹_p ∝ ρ_plane,c ρ_sphere,c. Green is exactly zero
+    // (the sphere reflects no green), and red / blue is (0.9·0.8) / (0.7·0.3).
+    let passes = plan.bake_passes(kind, &ctl()).unwrap();
+    let (mut lit, ratio) = (0, (rho_plane[0] * rho_sphere[0]) / (rho_plane[2] * rho_sphere[2]));
+    for v in 0..n_plane {
+        let row = &passes[1][v * n * 3..(v + 1) * n * 3];
+        assert!(row.iter().skip(1).step_by(3).all(|&g| g == 0.0), "plane vertex {v}: green bounce light");
+        let (r, b) = (row[0], row[2]);
+        if r > 1e-6 {
+            lit += 1;
+            assert!((r / b / ratio - 1.0).abs() < 1e-12, "plane vertex {v}: red/blue {}, expected {ratio}", r / b);
+        }
+    }
+    assert!(lit > 5, "only {lit} plane vertices receive light from the sphere");
+    // Bad colour albedos: no channels, too many, a wrong (V, C) length, a negative channel.
+    for (bad, says) in [
+        (Albedo::UniformChannels(vec![]), "0 channels"),
+        (Albedo::UniformChannels(vec![1.0; 5]), "5 channels"),
+        (Albedo::PerVertexChannels { channels: 3, values: vec![1.0; 3 * nv - 1] }, "albedo (V, 3)"),
+        (Albedo::UniformChannels(vec![1.0, -0.5, 1.0]), "channel 1"),
+    ] {
+        let err = TransferPlan::new(&m, &TransferOptions { albedo: bad.clone(), ..opts(2, 64, 1.0) }).unwrap_err();
+        assert!(err.to_string().contains(says), "{bad:?}: {err}");
+    }
+}
