@@ -193,40 +193,36 @@ pub fn trace_channels(
     Ok(TransferImage { width: w, height: h, n: sh_n, channels, planes, coverage })
 }
 
-/// One image row: `out[x, c] = Σ_i light[i, c] · planes[i, x]`, `planes` (n, W), `out`
-/// (W, C). AVX2 + FMA where the CPU has them (16 pixels × C accumulators held in
-/// registers: per coefficient two loads and 2C fused multiply-adds), else a portable loop.
-fn shade_row(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
+/// One image row, `out` (W, C). A one-channel image (`per_channel = false`, `planes`
+/// (n, W)): `out[x, c] = Σ_i light[i, c] · planes[i, x]`. A C-channel image (`planes`
+/// (n·C, W)): `out[x, c] = Σ_i light[i, c] · planes[i·C + c, x]`. AVX2 + FMA where the CPU
+/// has them (16 pixels × C accumulators held in registers), else a portable loop.
+fn shade_row(planes: &[f32], light: &[f32], c: usize, per_channel: bool, w: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features the function is compiled for.
-        unsafe { shade_row_avx2(planes, light, c, w, out) };
+        // SAFETY: the CPU supports the features the functions are compiled for.
+        unsafe {
+            if per_channel {
+                shade_row_channels_avx2(planes, light, c, w, out)
+            } else {
+                shade_row_avx2(planes, light, c, w, out)
+            }
+        };
         return;
     }
-    shade_row_portable(planes, light, c, w, 0, out);
+    shade_row_portable(planes, light, c, per_channel, w, 0, out);
 }
 
-/// One image row of a C-channel image: `out[x, c] = Σ_i light[i, c] · planes[i·C + c, x]`,
-/// `planes` (n·C, W), `out` (W, C); AVX2 + FMA as [`shade_row`] (one load and one fused
-/// multiply-add per coefficient and channel).
-fn shade_row_channels(planes: &[f32], light: &[f32], c: usize, w: usize, out: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features the function is compiled for.
-        unsafe { shade_row_channels_avx2(planes, light, c, w, out) };
-        return;
-    }
-    shade_row_channels_portable(planes, light, c, w, 0, out);
-}
-
-/// Pixels `x0..w` of [`shade_row_channels`], one at a time.
-fn shade_row_channels_portable(planes: &[f32], light: &[f32], c: usize, w: usize, x0: usize, out: &mut [f32]) {
+/// Pixels `x0..w` of [`shade_row`], one at a time (also the tail of the AVX2 kernels).
+fn shade_row_portable(planes: &[f32], light: &[f32], c: usize, per_channel: bool, w: usize, x0: usize, out: &mut [f32]) {
     let n = light.len() / c;
+    // plane of (i, ch): i for a one-channel image, i·C + ch for a C-channel one
+    let (stride, step) = if per_channel { (c, 1) } else { (1, 0) };
     for x in x0..w {
         for ch in 0..c {
             let mut a = 0.0f32;
             for i in 0..n {
-                a += light[i * c + ch] * planes[(i * c + ch) * w + x];
+                a += light[i * c + ch] * planes[(i * stride + ch * step) * w + x];
             }
             out[x * c + ch] = a;
         }
@@ -261,21 +257,7 @@ unsafe fn shade_row_channels_avx2(planes: &[f32], light: &[f32], c: usize, w: us
             }
         }
     }
-    shade_row_channels_portable(planes, light, c, w, full, out);
-}
-
-/// Pixels `x0..w` of [`shade_row`], one at a time (also the tail of the AVX2 path).
-fn shade_row_portable(planes: &[f32], light: &[f32], c: usize, w: usize, x0: usize, out: &mut [f32]) {
-    let n = light.len() / c;
-    for x in x0..w {
-        for ch in 0..c {
-            let mut a = 0.0f32;
-            for i in 0..n {
-                a += light[i * c + ch] * planes[i * w + x];
-            }
-            out[x * c + ch] = a;
-        }
-    }
+    shade_row_portable(planes, light, c, true, w, full, out);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -307,7 +289,7 @@ unsafe fn shade_row_avx2(planes: &[f32], light: &[f32], c: usize, w: usize, out:
             }
         }
     }
-    shade_row_portable(planes, light, c, w, full, out);
+    shade_row_portable(planes, light, c, false, w, full, out);
 }
 
 /// $B_{p,c} = \sum_i T_{p,i} L_{i,c}$ for every pixel of `image`, or
@@ -336,13 +318,7 @@ pub fn shade_into(image: &TransferImage, light: &[f32], channels: usize, out: &m
         return Err(RenderError::ShapeMismatch { what: format!("light ({n}, {tc}) for a transfer image of {tc} channels"), expected: n * tc, got: light.len() });
     }
     let m = n * tc;
-    let row = |(planes, out): (&[f32], &mut [f32])| {
-        if tc == 1 {
-            shade_row(planes, light, channels, w, out)
-        } else {
-            shade_row_channels(planes, light, channels, w, out)
-        }
-    };
+    let row = |(planes, out): (&[f32], &mut [f32])| shade_row(planes, light, channels, tc > 1, w, out);
     let rows = image.planes.chunks_exact(m * w).zip(out.chunks_exact_mut(w * channels));
     if threads.resolve() <= 1 {
         rows.for_each(row);
