@@ -394,10 +394,8 @@ fn conventions(opts: &Options, plan: &TransferPlan) -> Map<String, Value> {
     c.insert("rays".into(), json!(if opts.mode == Mode::Unshadowed { 0 } else { opts.rays }));
     c.insert("sampling".into(), json!("fibonacci sphere, equal weights 4π/N"));
     c.insert("offset".into(), json!(plan.epsilon()));
-    match &opts.albedo[..] {
-        [a] => c.insert("albedo".into(), json!(a)),
-        a => c.insert("albedo".into(), json!(a)),
-    };
+    // a number for one channel, a list for several
+    c.insert("albedo".into(), if let [a] = opts.albedo[..] { json!(a) } else { json!(opts.albedo) });
     // 1: transfer (V, n), the same for every light channel; C: (V, n, C), channel c of the
     // transfer for channel c of the light
     c.insert("channels".into(), json!(opts.albedo.len()));

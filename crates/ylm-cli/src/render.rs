@@ -9,6 +9,7 @@ use ylm_core::rotation::Rotation;
 use ylm_core::Threads;
 use ylm_io::npy::NpyData;
 use ylm_render::shading::{self, Background, TraceOptions, TransferImage};
+use ylm_render::transfer::MAX_CHANNELS;
 use ylm_render::{Bvh, Camera};
 
 /// ylm (x, y, z) = engine (x, −z, y): the y-up frame is ylm's turned by this matrix
@@ -57,8 +58,8 @@ impl Transfer {
         let t = at("transfer")?;
         let channels = match t.shape[..] {
             [_, k] if k == n => 1,
-            [_, k, c] if k == n && (1..=4).contains(&c) => c,
-            _ => return Err(format!("{}: transfer has shape {:?}; expected (V, {n}) or (V, {n}, C) with C in 1..=4 for l_max = {l_max}", path.display(), t.shape)),
+            [_, k, c] if k == n && (1..=MAX_CHANNELS).contains(&c) => c,
+            _ => return Err(format!("{}: transfer has shape {:?}; expected (V, {n}) or (V, {n}, C) with C in 1..={MAX_CHANNELS} for l_max = {l_max}", path.display(), t.shape)),
         };
         let nv = t.shape[0];
         let transfer = f64s(t, "transfer")?;

@@ -125,8 +125,8 @@ pub fn trace_channels(
     if n == 0 || l * l != n {
         return Err(bad("n", format!("{n}; expected a square (l_max + 1)²")));
     }
-    if !(1..=4).contains(&channels) {
-        return Err(bad("channels", format!("{channels}; expected 1..=4")));
+    if !(1..=crate::transfer::MAX_CHANNELS).contains(&channels) {
+        return Err(bad("channels", format!("{channels}; expected 1..={}", crate::transfer::MAX_CHANNELS)));
     }
     let shape = if channels == 1 { format!("{n}") } else { format!("{n}, {channels}") };
     let (sh_n, n) = (n, n * channels); // n is the row length from here on

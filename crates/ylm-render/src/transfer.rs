@@ -242,6 +242,19 @@ pub struct TransferPlan {
     bvh: Bvh,
 }
 
+/// `values` (k·C,) whose first k entries hold one value each: write value j into the C
+/// slots j·C..(j+1)·C (channel last). Backwards, so each value is read before its slots
+/// (j·C ≥ j) are written; nothing to do for C = 1.
+fn spread_channels(values: &mut [f64], nc: usize) {
+    if nc == 1 {
+        return;
+    }
+    for j in (0..values.len() / nc).rev() {
+        let a = values[j];
+        values[j * nc..(j + 1) * nc].fill(a);
+    }
+}
+
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -512,17 +525,8 @@ impl TransferPlan {
         // Zero normals (unused vertices) get +z for the evaluation, then a zero row.
         let xyz: Vec<f64> =
             normals.iter().flat_map(|v| if dot(*v, *v) > 0.0 { *v } else { [0.0, 0.0, 1.0] }).collect();
-        if nc == 1 {
-            self.eval.eval_xyz_into(&xyz, rows, None, Threads::Count(1))?;
-        } else {
-            let mut y = vec![0.0; count * n];
-            self.eval.eval_xyz_into(&xyz, &mut y, None, Threads::Count(1))?;
-            for (row, y) in rows.chunks_exact_mut(n * nc).zip(y.chunks_exact(n)) {
-                for (r, y) in row.chunks_exact_mut(nc).zip(y) {
-                    r.fill(*y);
-                }
-            }
-        }
+        self.eval.eval_xyz_into(&xyz, &mut rows[..count * n], None, Threads::Count(1))?;
+        spread_channels(rows, nc);
         for (k, row) in rows.chunks_exact_mut(n * nc).enumerate() {
             let v = first + k;
             let nz = dot(self.normals[v], self.normals[v]) > 0.0;
@@ -546,30 +550,14 @@ impl TransferPlan {
         }
     }
 
-    /// Multiply the row (n, C) by $4\rho_{v,c}/N$ channel by channel, where the first n
-    /// entries of `row` hold the albedo-free sums (n,); C = 1 is the plain scaling.
-    fn scale_row(&self, v: usize, row: &mut [f64], sums_first: bool) {
+    /// Multiply the row (n, C) by $(\rho_{v,c}/\pi)(4\pi/N) = 4\rho_{v,c}/N$, channel by channel.
+    fn scale_row(&self, v: usize, row: &mut [f64]) {
         let nc = self.channels;
-        let rho = &self.albedo[v * nc..(v + 1) * nc];
         let n_samples = self.samples.len() as f64;
-        if nc == 1 {
-            // (rho / pi) * (4 pi / N)
-            let scale = 4.0 * rho[0] / n_samples;
-            row.iter_mut().for_each(|r| *r *= scale);
-            return;
-        }
         let mut scale = [0.0; MAX_CHANNELS];
-        scale.iter_mut().zip(rho).for_each(|(s, r)| *s = 4.0 * r / n_samples);
-        if sums_first {
-            // Backwards, so each sum is read before its slot i·C + c ≥ i is written.
-            for i in (0..self.n()).rev() {
-                let a = row[i];
-                (0..nc).for_each(|c| row[i * nc + c] = a * scale[c]);
-            }
-        } else {
-            for r in row.chunks_exact_mut(nc) {
-                r.iter_mut().zip(&scale).for_each(|(r, s)| *r *= s);
-            }
+        scale.iter_mut().zip(&self.albedo[v * nc..(v + 1) * nc]).for_each(|(s, r)| *s = 4.0 * r / n_samples);
+        for r in row.chunks_exact_mut(nc) {
+            r.iter_mut().zip(&scale).for_each(|(r, s)| *r *= s);
         }
     }
 
@@ -613,7 +601,8 @@ impl TransferPlan {
             row[..n].iter_mut().zip(y).for_each(|(r, y)| *r += h * y);
         }
         // The visibility integral is the same for every channel; the albedo scales it.
-        self.scale_row(v, row, true);
+        spread_channels(row, self.channels);
+        self.scale_row(v, row);
     }
 
     /// $T^{b+1}$ of vertex `v` from the previous pass into `row` (n,) or (n, C): each
@@ -643,6 +632,6 @@ impl TransferPlan {
                 row.iter_mut().zip(q).for_each(|(r, q)| *r += wk * q);
             }
         }
-        self.scale_row(v, row, false);
+        self.scale_row(v, row);
     }
 }
