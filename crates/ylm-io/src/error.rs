@@ -199,6 +199,17 @@ pub enum IoError {
         position: [f64; 3],
     },
 
+    /// A vertex colour with a negative, NaN or infinite component.
+    #[error("{format}: vertex {vertex} has the colour ({}, {}, {}); expected finite components >= 0 (linear RGB)", colour[0], colour[1], colour[2])]
+    BadColour {
+        /// The format concerned, or `"mesh"`.
+        format: &'static str,
+        /// Zero-based vertex number.
+        vertex: usize,
+        /// The colour found.
+        colour: [f64; 3],
+    },
+
     /// A mesh with no vertices or no (non-degenerate) triangles.
     #[error("{format}: empty mesh: {what}")]
     EmptyMesh {

@@ -15,6 +15,13 @@
 //! normals must be `VEC3` `FLOAT` (quantized and sparse accessors are [`IoError::Unsupported`]).
 //! Vertices of different primitives are not welded. Normals are kept only if every
 //! primitive read has them.
+//!
+//! **Colours** (linear, as the glTF spec defines them): a vertex's colour is its material's
+//! `baseColorFactor` (RGB; alpha not read) times its `COLOR_0` (`VEC3` or `VEC4`; `FLOAT`,
+//! or normalised `UNSIGNED_BYTE` / `UNSIGNED_SHORT`). A primitive without a material takes
+//! the spec's default material (factor 1), one without `COLOR_0` the colour 1. The mesh has
+//! colours when some primitive has a material or a `COLOR_0`. `baseColorTexture` is not
+//! read (a note says so).
 
 use super::Mesh;
 use crate::error::IoError;
@@ -58,6 +65,8 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<Stri
     let mut out = Mesh::default();
     let mut normals: Vec<[f64; 3]> = Vec::new();
     let mut all_normals = true;
+    let mut colours: Vec<[f64; 3]> = Vec::new();
+    let mut any_colour = false;
     let mut skipped_modes: Vec<String> = Vec::new();
     let mut notes = Vec::new();
 
@@ -126,6 +135,21 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<Stri
             if nrm.as_ref().is_some_and(|n| n.len() != pos.len()) {
                 return Err(corrupt(&where_, "NORMAL and POSITION accessors differ in count"));
             }
+            let factor = prim.material().index().map(|_| prim.material().pbr_metallic_roughness().base_color_factor());
+            let colour_0 = match prim.get(&::gltf::Semantic::Colors(0)) {
+                Some(a) => Some(read_colour(&a, &buffers, &format!("{where_} COLOR_0"))?),
+                None => None,
+            };
+            if colour_0.as_ref().is_some_and(|c| c.len() != pos.len()) {
+                return Err(corrupt(&where_, "COLOR_0 and POSITION accessors differ in count"));
+            }
+            any_colour |= factor.is_some() || colour_0.is_some();
+            let f = factor.unwrap_or([1.0; 4]);
+            let f = [f[0], f[1], f[2]].map(f64::from);
+            match &colour_0 {
+                Some(c) => colours.extend(c.iter().map(|c| [0, 1, 2].map(|k| f[k] * c[k]))),
+                None => colours.extend(std::iter::repeat_n(f, pos.len())),
+            }
             let base = out.positions.len();
             let nv = pos.len();
             if base + nv > u32::MAX as usize {
@@ -161,6 +185,12 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<Stri
             skipped_modes.len(),
             skipped_modes.join(", ")
         ));
+    }
+    if any_colour {
+        out.colours = Some(colours);
+    }
+    if doc.materials().any(|m| m.pbr_metallic_roughness().base_color_texture().is_some()) {
+        notes.push("glTF materials have a baseColorTexture; textures are not read, baseColorFactor and COLOR_0 are used".to_string());
     }
     if all_normals && !out.positions.is_empty() {
         out.normals = Some(normals);
@@ -334,6 +364,42 @@ fn read_vec3(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Result<
         .map(|i| {
             let e = &data[i * stride..i * stride + 12];
             [0, 4, 8].map(|o| f32::from_le_bytes([e[o], e[o + 1], e[o + 2], e[o + 3]]))
+        })
+        .collect())
+}
+
+/// A `COLOR_0` accessor as linear RGB in [0, 1] (alpha dropped).
+fn read_colour(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Result<Vec<[f64; 3]>, IoError> {
+    let width = match acc.dimensions() {
+        Dimensions::Vec3 => 3,
+        Dimensions::Vec4 => 4,
+        d => return Err(corrupt(what, format!("COLOR_0 is {d:?}; expected VEC3 or VEC4"))),
+    };
+    let (size, scale) = match acc.data_type() {
+        DataType::F32 => (4, 1.0),
+        DataType::U8 if acc.normalized() => (1, 1.0 / u8::MAX as f64),
+        DataType::U16 if acc.normalized() => (2, 1.0 / u16::MAX as f64),
+        t => {
+            return Err(corrupt(
+                what,
+                format!("COLOR_0 component type {t:?} (normalized: {}); expected FLOAT, or normalized UNSIGNED_BYTE or UNSIGNED_SHORT", acc.normalized()),
+            ))
+        }
+    };
+    let (data, stride, count) = accessor_bytes(acc, buffers, what)?;
+    debug_assert!(acc.size() >= width * size);
+    Ok((0..count)
+        .map(|i| {
+            let e = &data[i * stride..];
+            [0, 1, 2].map(|k| {
+                let b = &e[k * size..];
+                scale
+                    * match size {
+                        4 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                        2 => u16::from_le_bytes([b[0], b[1]]) as f64,
+                        _ => b[0] as f64,
+                    }
+            })
         })
         .collect())
 }

@@ -13,6 +13,25 @@
 //! | STL (`.stl`) | `stl_io` | ASCII and binary (also binary files whose header starts with `solid`); equal corners welded |
 //! | glTF 2.0 (`.gltf`, `.glb`) | `gltf` | all triangle primitives of the scene, node transforms applied (see [`gltf`]) |
 //!
+//! # Colours ([`Mesh::colours`])
+//!
+//! Where the file carries a diffuse colour, the mesh gets one **linear RGB** colour per
+//! vertex, (V, 3) `f64`, each component finite and ≥ 0: what a renderer uses as the
+//! diffuse albedo ρ (ylm-render's `Albedo::PerVertexChannels`).
+//!
+//! | Format | Source | Encoding |
+//! |--------|--------|----------|
+//! | OBJ | `Kd` of each face's `usemtl` material (from the `mtllib` files, relative to the OBJ); or `v x y z r g b` vertex colours, which take precedence | `Kd` linear (as Blender reads and writes it); vertex colours sRGB, decoded |
+//! | PLY | vertex `red green blue` (or `diffuse_red …`), any numeric type | sRGB, decoded: integers scaled by their type's maximum (255, 65535), floats taken in [0, 1] |
+//! | glTF | material `baseColorFactor` × `COLOR_0` (VEC3/VEC4; float, normalised u8/u16) | linear (the glTF spec) |
+//! | STL | – | – |
+//!
+//! A colour given per face (an OBJ material) becomes per vertex by the same angle weighting
+//! as the normals: a vertex shared by faces of several materials takes
+//! $\sum_f lpha_f(v)\,\mathbf k_f / \sum_f lpha_f(v)$ over its non-degenerate faces,
+//! so the colour is independent of how a polygon was triangulated. Alpha channels and
+//! textures (`map_Kd`, `baseColorTexture`) are not read; a note says so.
+//!
 //! # Normals (Thürmer–Wüthrich)
 //!
 //! Where the file has no usable normals, the normal at vertex $v$ is the angle-weighted
@@ -67,7 +86,9 @@ pub const MAX_MESH_BYTES: u64 = 1 << 32;
 /// - `triangles`: (F, 3) `u32`, zero-based indices into `positions`; counter-clockwise
 ///   seen from the side the normals point to (the OBJ/PLY/STL/glTF convention);
 /// - `normals`: optional (V, 3) `f64`, one per vertex; after [`Mesh::clean`] (which
-///   [`read_mesh`] runs) each is unit length, or exactly zero for a vertex no triangle uses.
+///   [`read_mesh`] runs) each is unit length, or exactly zero for a vertex no triangle uses;
+/// - `colours`: optional (V, 3) `f64`, linear RGB diffuse colour per vertex, each component
+///   finite and ≥ 0 (module docs, "Colours").
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mesh {
     /// (V, 3): vertex positions.
@@ -76,6 +97,8 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
     /// (V, 3): per-vertex normals, if known.
     pub normals: Option<Vec<[f64; 3]>>,
+    /// (V, 3): per-vertex linear RGB diffuse colour, if the file has one.
+    pub colours: Option<Vec<[f64; 3]>>,
 }
 
 /// What [`read_mesh`] or [`Mesh::clean`] changed or noticed. Nothing is printed; a caller
@@ -186,7 +209,7 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 /// inner bytes and the name without `.gz`); the PLY or GLB magic; the extension
 /// (`.obj`, `.ply`, `.stl`, `.gltf`, `.glb`, case-insensitive); and last the content
 /// (`solid` or a binary-STL size, `{` for glTF JSON, `v ` lines for OBJ). External glTF
-/// buffers are looked up relative to the file's directory.
+/// buffers and OBJ material libraries are looked up relative to the file's directory.
 ///
 /// # Errors
 /// [`IoError::File`] if the file cannot be read; otherwise, wrapped in
@@ -214,8 +237,9 @@ pub fn read_mesh(path: impl AsRef<Path>) -> Result<(Mesh, MeshWarnings), IoError
 }
 
 /// Decode an in-memory mesh file whose name (for the extension) is `name`, as
-/// [`read_mesh`] does. `base_dir` is where external glTF buffers are looked up (`None`:
-/// external buffers are an error).
+/// [`read_mesh`] does. `base_dir` is where external glTF buffers and OBJ material
+/// libraries are looked up (`None`: external glTF buffers are an error, OBJ materials are
+/// not read).
 ///
 /// # Errors
 /// As [`read_mesh`], unwrapped.
@@ -260,7 +284,7 @@ pub fn decode_mesh(
     base_dir: Option<&Path>,
 ) -> Result<(Mesh, MeshWarnings), IoError> {
     let (mut mesh, notes, skipped) = match format {
-        MeshFormat::Obj => obj::decode(bytes)?,
+        MeshFormat::Obj => obj::decode(bytes, base_dir)?,
         MeshFormat::Ply => ply::decode(bytes)?,
         MeshFormat::Stl => stl::decode(bytes)?,
         MeshFormat::Gltf => gltf::decode(bytes, base_dir)?,
@@ -359,6 +383,40 @@ pub fn triangle_normal(positions: &[[f64; 3]], t: [u32; 3]) -> Option<[f64; 3]> 
     Some(n)
 }
 
+/// The angle at corner `k` of triangle `t` (the weight $\alpha_f(v)$ of the module docs).
+fn corner_angle(positions: &[[f64; 3]], t: [u32; 3], k: usize) -> f64 {
+    let p = positions[t[k] as usize];
+    let e1 = sub(positions[t[(k + 1) % 3] as usize], p);
+    let e2 = sub(positions[t[(k + 2) % 3] as usize], p);
+    norm(cross(e1, e2)).atan2(dot(e1, e2))
+}
+
+/// Per-vertex values (V, 3) from per-face values (F, 3): at each vertex the mean of its
+/// non-degenerate faces' values weighted by the face's angle there (module docs,
+/// "Colours"). A vertex no non-degenerate face uses takes the value of its first face, or
+/// zero if it has none. Indices must be in range.
+pub(crate) fn face_to_vertex_values(positions: &[[f64; 3]], triangles: &[[u32; 3]], face_values: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let nv = positions.len();
+    let mut sum = vec![[0.0f64; 3]; nv];
+    let mut weight = vec![0.0f64; nv];
+    let mut first: Vec<Option<[f64; 3]>> = vec![None; nv];
+    for (&t, &k) in triangles.iter().zip(face_values) {
+        let usable = triangle_normal(positions, t).is_some();
+        for c in 0..3 {
+            let v = t[c] as usize;
+            first[v].get_or_insert(k);
+            if usable {
+                let a = corner_angle(positions, t, c);
+                sum[v].iter_mut().zip(k).for_each(|(s, x)| *s += a * x);
+                weight[v] += a;
+            }
+        }
+    }
+    (0..nv)
+        .map(|v| if weight[v] > 0.0 { sum[v].map(|s| s / weight[v]) } else { first[v].unwrap_or([0.0; 3]) })
+        .collect()
+}
+
 impl Mesh {
     /// A mesh from its arrays, validated (see [`Mesh::validate`]). Nothing is cleaned.
     ///
@@ -369,9 +427,20 @@ impl Mesh {
         triangles: Vec<[u32; 3]>,
         normals: Option<Vec<[f64; 3]>>,
     ) -> Result<Mesh, IoError> {
-        let m = Mesh { positions, triangles, normals };
+        let m = Mesh { positions, triangles, normals, colours: None };
         m.validate()?;
         Ok(m)
+    }
+
+    /// This mesh with per-vertex linear RGB colours (V, 3), validated.
+    ///
+    /// # Errors
+    /// [`IoError::ShapeMismatch`] for a length other than V, [`IoError::BadColour`] for a
+    /// component that is negative or not finite.
+    pub fn with_colours(mut self, colours: Vec<[f64; 3]>) -> Result<Mesh, IoError> {
+        self.colours = Some(colours);
+        self.validate()?;
+        Ok(self)
     }
 
     /// Number of vertices V.
@@ -390,7 +459,8 @@ impl Mesh {
     /// # Errors
     /// [`IoError::EmptyMesh`], [`IoError::NonFinitePosition`] naming the first bad vertex,
     /// [`IoError::IndexOutOfRange`] naming the first bad triangle and index,
-    /// [`IoError::ShapeMismatch`] for a normals array of the wrong length.
+    /// [`IoError::ShapeMismatch`] for a normals or colours array of the wrong length,
+    /// [`IoError::BadColour`] naming the first colour that is negative or not finite.
     pub fn validate(&self) -> Result<(), IoError> {
         self.validate_as("mesh")
     }
@@ -421,6 +491,14 @@ impl Mesh {
                     expected: nv,
                     got: n.len(),
                 });
+            }
+        }
+        if let Some(c) = &self.colours {
+            if c.len() != nv {
+                return Err(IoError::ShapeMismatch { what: "colours (V, 3)".to_string(), expected: nv, got: c.len() });
+            }
+            if let Some(vertex) = c.iter().position(|k| !k.iter().all(|x| x.is_finite() && *x >= 0.0)) {
+                return Err(IoError::BadColour { format, vertex, colour: c[vertex] });
             }
         }
         Ok(())
@@ -460,10 +538,7 @@ impl Mesh {
             let unit = scale(n, 1.0 / area2);
             for k in 0..3 {
                 let v = t[k] as usize;
-                let p = self.positions[v];
-                let e1 = sub(self.positions[t[(k + 1) % 3] as usize], p);
-                let e2 = sub(self.positions[t[(k + 2) % 3] as usize], p);
-                let alpha = norm(cross(e1, e2)).atan2(dot(e1, e2));
+                let alpha = corner_angle(&self.positions, t, k);
                 for c in 0..3 {
                     sum[v][c] += alpha * unit[c];
                 }

@@ -1,7 +1,11 @@
 //! Wavefront OBJ through the `tobj` crate.
 //!
-//! - Faces are fan-triangulated by `tobj`; points and lines are ignored; materials are not
-//!   loaded (an `mtllib` line is harmless).
+//! - Faces are fan-triangulated by `tobj`; points and lines are ignored.
+//! - Colours (see [`super`], "Colours"): `v x y z r g b` vertex colours where every vertex
+//!   has one (sRGB, decoded); otherwise the `Kd` of each face's material, from the `mtllib`
+//!   files looked up relative to the OBJ's directory. Faces without a material or without
+//!   `Kd` then take [`DEFAULT_KD`], counted in a note. A material file that cannot be read
+//!   is a note, not an error (the mesh is still usable), and leaves the mesh without colours.
 //! - `tobj` gives each object/group (`o`, `g`, `usemtl`) its own vertex array. They are put
 //!   back into **one index space**: a vertex of a later group whose position is bit-for-bit
 //!   that of a vertex of an earlier group (which is what a `v` line shared by two groups
@@ -14,11 +18,29 @@
 use super::Mesh;
 use crate::error::IoError;
 use std::collections::HashMap;
+use std::path::Path;
 
 const FORMAT: &str = "OBJ";
 
+/// The diffuse colour of a face with no material or no `Kd` in a file whose other faces
+/// have one: 0.8 grey, the default base colour Blender gives such faces.
+pub const DEFAULT_KD: [f64; 3] = [0.8; 3];
+
+/// Read a material library named by `mtllib`, relative to `base_dir`; why it failed goes
+/// into `failed`.
+fn load_mtl(base_dir: Option<&Path>, name: &Path, failed: &std::cell::RefCell<Vec<String>>) -> tobj::MTLLoadResult {
+    let fail = |why: String| {
+        failed.borrow_mut().push(format!("{}: {why}", name.display()));
+        tobj::LoadError::OpenFileFailed
+    };
+    let dir = base_dir.ok_or_else(|| fail("no directory to look in (the OBJ was not read from a file)".to_string()))?;
+    let bytes = crate::read_file(&dir.join(name)).map_err(|e| fail(e.to_string()))?;
+    tobj::load_mtl_buf(&mut std::io::Cursor::new(bytes)).map_err(|e| fail(format!("tobj: {e}")))
+}
+
 /// Decode an OBJ file: the mesh (unvalidated), notes, and the count of skipped faces.
-pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
+/// `base_dir` is where `mtllib` files are looked up (`None`: materials are not read).
+pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<String>, usize), IoError> {
     // `..Default::default()` fills the fields of tobj's optional features, if enabled.
     #[allow(clippy::needless_update)]
     let opts = tobj::LoadOptions {
@@ -28,10 +50,11 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
         ignore_lines: true,
         ..Default::default()
     };
-    let models = super::guard(FORMAT, || {
+    let failed = std::cell::RefCell::new(Vec::new());
+    let (models, materials) = super::guard(FORMAT, || {
         let mut reader = std::io::Cursor::new(bytes);
-        match tobj::load_obj_buf(&mut reader, &opts, |_| Ok(Default::default())) {
-            Ok((models, _materials)) => Ok(models),
+        match tobj::load_obj_buf(&mut reader, &opts, |p| load_mtl(base_dir, p, &failed)) {
+            Ok(r) => Ok(r),
             Err(tobj::LoadError::FaceVertexOutOfBounds) => Err(locate_bad_index(bytes)),
             Err(e) => Err(IoError::Corrupt {
                 format: FORMAT,
@@ -43,6 +66,17 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
 
     let mut positions: Vec<[f64; 3]> = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
+    // Per global vertex: its `v x y z r g b` colour (sRGB), if every vertex has one.
+    let mut vertex_colour: Vec<[f64; 3]> = Vec::new();
+    let all_vertex_colours = !models.is_empty() && models.iter().all(|m| m.mesh.vertex_color.len() == m.mesh.positions.len());
+    // Per triangle: the Kd of its material, if it has one.
+    let mut face_kd: Vec<Option<[f64; 3]>> = Vec::new();
+    let mut notes: Vec<String> = failed
+        .into_inner()
+        .into_iter()
+        .map(|f| format!("OBJ material library {f}; its materials have no colour"))
+        .collect();
+    let materials = materials.unwrap_or_default();
     // Per global vertex: the normal of its first corner, and whether every corner agreed.
     let mut corner_normal: Vec<Option<[f64; 3]>> = Vec::new();
     let mut normals_ok = true;
@@ -53,16 +87,22 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
         let local: Vec<u32> = m
             .positions
             .chunks_exact(3)
-            .map(|p| {
+            .enumerate()
+            .map(|(j, p)| {
                 let p = [p[0], p[1], p[2]];
                 let key = p.map(canonical_bits);
                 earlier.get(&key).copied().unwrap_or_else(|| {
                     positions.push(p);
                     corner_normal.push(None);
+                    if all_vertex_colours {
+                        let c = m.vertex_color.get(3 * j..3 * j + 3).unwrap_or(&[0.0; 3]);
+                        vertex_colour.push([c[0], c[1], c[2]]);
+                    }
                     (positions.len() - 1) as u32
                 })
             })
             .collect();
+        let kd = m.material_id.and_then(|i| materials.get(i)).and_then(|mat| mat.diffuse);
         for (i, p) in positions.iter().enumerate().skip(first_new) {
             earlier.entry(p.map(canonical_bits)).or_insert(i as u32);
         }
@@ -86,9 +126,9 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
                 }
             }
             triangles.push(t);
+            face_kd.push(kd);
         }
     }
-    let mut notes = Vec::new();
     let any_normals = models.iter().any(|m| !m.mesh.normals.is_empty());
     let normals = if any_normals && normals_ok && corner_normal.iter().all(Option::is_some) {
         Some(corner_normal.into_iter().map(|n| n.unwrap_or([0.0; 3])).collect())
@@ -102,7 +142,25 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
         }
         None
     };
-    Ok((Mesh { positions, triangles, normals }, notes, 0))
+    let colours = if all_vertex_colours {
+        Some(vertex_colour.iter().map(|c| c.map(crate::png_io::srgb_to_linear)).collect())
+    } else if face_kd.iter().any(Option::is_some) {
+        let missing = face_kd.iter().filter(|k| k.is_none()).count();
+        if missing > 0 {
+            notes.push(format!(
+                "{missing} OBJ triangles have no material colour (Kd); they take {} (ylm_io::mesh::obj::DEFAULT_KD)",
+                DEFAULT_KD[0]
+            ));
+        }
+        let kd: Vec<[f64; 3]> = face_kd.iter().map(|k| k.unwrap_or(DEFAULT_KD)).collect();
+        Some(super::face_to_vertex_values(&positions, &triangles, &kd))
+    } else {
+        None
+    };
+    if materials.iter().any(|m| m.diffuse_texture.is_some()) {
+        notes.push("OBJ materials have diffuse textures (map_Kd); textures are not read, Kd is used".to_string());
+    }
+    Ok((Mesh { positions, triangles, normals, colours }, notes, 0))
 }
 
 /// Bits of a coordinate with -0.0 folded into +0.0, for welding equal positions.

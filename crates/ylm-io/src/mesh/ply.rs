@@ -3,7 +3,11 @@
 //!
 //! Reads the `vertex` element's `x y z` (any numeric type) and, when all three are present,
 //! `nx ny nz`; and the `face` element's `vertex_indices` (or `vertex_index`) list of any
-//! integer type. Faces with more than three vertices are fan-triangulated
+//! integer type; the vertex colour `red green blue` (or `diffuse_red diffuse_green
+//! diffuse_blue`) when all three are present, in any numeric type: integers are divided by
+//! their type's maximum (`uchar` 255, `ushort` 65535, …), floats are taken as they are, and
+//! the result is decoded from sRGB to linear (vertex colours in PLY are display colours, as
+//! scanners and MeshLab write them; alpha is not read). Faces with more than three vertices are fan-triangulated
 //! $(v_0, v_k, v_{k+1})$; faces with fewer are skipped and counted as degenerate. Other
 //! elements and properties are read past and ignored. `ply-rs-bw` caps what it
 //! preallocates from header counts, so a lying header cannot exhaust memory.
@@ -19,7 +23,27 @@ const FORMAT: &str = "PLY";
 struct Vertex {
     p: [f64; 3],
     n: [f64; 3],
+    /// The colour as read, scaled to [0, 1] (still sRGB-encoded).
+    c: [f64; 3],
 }
+
+/// A colour component scaled to [0, 1]: integers by their type's maximum.
+fn colour_component(p: &Property) -> Option<f64> {
+    Some(match *p {
+        Property::Char(v) => v as f64 / i8::MAX as f64,
+        Property::UChar(v) => v as f64 / u8::MAX as f64,
+        Property::Short(v) => v as f64 / i16::MAX as f64,
+        Property::UShort(v) => v as f64 / u16::MAX as f64,
+        Property::Int(v) => v as f64 / i32::MAX as f64,
+        Property::UInt(v) => v as f64 / u32::MAX as f64,
+        Property::Float(v) => v as f64,
+        Property::Double(v) => v,
+        _ => return None,
+    })
+}
+
+/// The colour property names, in order of preference.
+const COLOUR_NAMES: [[&str; 3]; 2] = [["red", "green", "blue"], ["diffuse_red", "diffuse_green", "diffuse_blue"]];
 
 fn scalar(p: &Property) -> Option<f64> {
     Some(match *p {
@@ -47,6 +71,20 @@ impl PropertyAccess for Vertex {
             "nx" => &mut self.n[0],
             "ny" => &mut self.n[1],
             "nz" => &mut self.n[2],
+            "red" | "diffuse_red" | "green" | "diffuse_green" | "blue" | "diffuse_blue" => {
+                let k = match name.trim_start_matches("diffuse_") {
+                    "red" => 0,
+                    "green" => 1,
+                    _ => 2,
+                };
+                return match colour_component(&property) {
+                    Some(v) => {
+                        self.c[k] = v;
+                        PropertyAccessResult::Set
+                    }
+                    None => PropertyAccessResult::UnsupportedType,
+                };
+            }
             _ => return PropertyAccessResult::Ignored,
         };
         match scalar(&property) {
@@ -133,6 +171,8 @@ fn decode_inner(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
     let has_normals = ["nx", "ny", "nz"]
         .iter()
         .all(|c| matches!(vdef.properties.get(*c).map(|p| &p.data_type), Some(PropertyType::Scalar(_))));
+    let scalar_prop = |c: &str| matches!(vdef.properties.get(c).map(|p| &p.data_type), Some(PropertyType::Scalar(_)));
+    let has_colours = COLOUR_NAMES.iter().any(|names| names.iter().all(|c| scalar_prop(c)));
     let mut notes = Vec::new();
     if let Some(fdef) = header.elements.get("face") {
         let list = ["vertex_indices", "vertex_index"]
@@ -191,5 +231,6 @@ fn decode_inner(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
     }
     let positions = vertices.iter().map(|v| v.p).collect();
     let normals = has_normals.then(|| vertices.iter().map(|v| v.n).collect());
-    Ok((Mesh { positions, triangles, normals }, notes, skipped))
+    let colours = has_colours.then(|| vertices.iter().map(|v| v.c.map(crate::png_io::srgb_to_linear)).collect());
+    Ok((Mesh { positions, triangles, normals, colours }, notes, skipped))
 }

@@ -95,7 +95,7 @@ fn geometry(m: &Mesh) -> Vec<[[i64; 3]; 3]> {
 }
 
 fn expected_geometry(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> Vec<[[i64; 3]; 3]> {
-    geometry(&Mesh { positions: pos.to_vec(), triangles: tris.to_vec(), normals: None })
+    geometry(&Mesh { positions: pos.to_vec(), triangles: tris.to_vec(), normals: None, colours: None })
 }
 
 fn assert_unit_or_zero(m: &Mesh) {
@@ -713,4 +713,201 @@ fn malformed_files_never_panic() {
     }
     let _ = std::panic::take_hook();
     assert_eq!(PANICS.load(Ordering::SeqCst), 0, "panics over {n} malformed inputs");
+}
+
+// ---------------------------------------------------------------------------------------
+// Colours (module docs, "Colours")
+// ---------------------------------------------------------------------------------------
+
+/// The sRGB decoding (IEC 61966-2-1), written out here rather than taken from ylm-io.
+fn srgb_decode(v: f64) -> f64 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn colours(m: &Mesh) -> &[[f64; 3]] {
+    m.colours.as_deref().expect("the mesh has colours")
+}
+
+#[track_caller]
+fn assert_colour(got: [f64; 3], want: [f64; 3], what: &str) {
+    for c in 0..3 {
+        assert!((got[c] - want[c]).abs() <= 1e-15, "{what}: colour {got:?}, expected {want:?}");
+    }
+}
+
+/// Two unit squares side by side in z = 0 (x in [0, 1] and [1, 2]), sharing the edge x = 1.
+const TWO_SQUARES: [[f64; 3]; 6] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 0.0]];
+
+#[test]
+fn obj_material_kd_becomes_angle_weighted_vertex_colour() {
+    let dir = temp_dir("obj-mtl");
+    write(&dir, "paint.mtl", b"newmtl red\nKd 0.9 0.1 0.05\n\nnewmtl white\nKd 1 1 1\nKa 20 20 20\n");
+    // The left square is one quad, the right one two triangles fanned from either corner:
+    // the colour must not depend on the triangulation (each right-angle corner weighs pi/2).
+    for right in ["f 2 3 6\nf 2 6 5\n", "f 2 3 5\nf 3 6 5\n"] {
+        let mut obj = String::from("mtllib paint.mtl\n");
+        for p in TWO_SQUARES {
+            obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+        obj += &format!("usemtl red\nf 1 2 5 4\nusemtl white\n{right}");
+        let (m, w) = read_mesh(write(&dir, "squares.obj", obj.as_bytes())).unwrap();
+        assert!(w.is_empty(), "{:?}", w.messages());
+        let c = colours(&m);
+        let red = [0.9, 0.1, 0.05];
+        let mid = [(0.9 + 1.0) / 2.0, (0.1 + 1.0) / 2.0, (0.05 + 1.0) / 2.0];
+        // vertex order: tobj keeps each group's own vertices in first use order; find by position
+        let at = |p: [f64; 3]| c[m.positions.iter().position(|q| *q == p).unwrap()];
+        assert_colour(at([0.0, 0.0, 0.0]), red, "left edge");
+        assert_colour(at([0.0, 1.0, 0.0]), red, "left edge");
+        assert_colour(at([1.0, 0.0, 0.0]), mid, "shared edge");
+        assert_colour(at([1.0, 1.0, 0.0]), mid, "shared edge");
+        assert_colour(at([2.0, 0.0, 0.0]), [1.0; 3], "right edge");
+        assert_colour(at([2.0, 1.0, 0.0]), [1.0; 3], "right edge");
+    }
+    // Faces without a material take DEFAULT_KD, with a note.
+    let mut obj = String::from("mtllib paint.mtl\n");
+    for p in TWO_SQUARES {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    obj += "f 2 3 6 5\nusemtl red\nf 1 2 5 4\n";
+    let (m, w) = read_mesh(write(&dir, "partial.obj", obj.as_bytes())).unwrap();
+    let at = |p: [f64; 3]| colours(&m)[m.positions.iter().position(|q| *q == p).unwrap()];
+    assert_colour(at([2.0, 0.0, 0.0]), ylm_io::mesh::obj::DEFAULT_KD, "no material");
+    assert!(w.messages().iter().any(|s| s.contains("2 OBJ triangles have no material colour")), "{:?}", w.messages());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn obj_without_a_readable_material_library_has_no_colours_and_says_why() {
+    let dir = temp_dir("obj-no-mtl");
+    let obj = "mtllib missing.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n";
+    let (m, w) = read_mesh(write(&dir, "t.obj", obj.as_bytes())).unwrap();
+    assert_eq!(m.colours, None);
+    assert!(w.messages().iter().any(|s| s.contains("missing.mtl")), "{:?}", w.messages());
+    // From memory (no directory): the mesh is read, the library is not.
+    let (m, w) = decode_mesh_named(obj.as_bytes(), "t.obj", None).unwrap();
+    assert_eq!(m.colours, None);
+    assert!(w.messages().iter().any(|s| s.contains("no directory")), "{:?}", w.messages());
+    // No mtllib at all: no colours, no note.
+    let (m, w) = decode_mesh_named(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "t.obj", None).unwrap();
+    assert_eq!(m.colours, None);
+    assert!(w.is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn obj_vertex_colours_are_srgb_decoded_and_win_over_materials() {
+    let obj = "v 0 0 0 0.5 0.25 1\nv 1 0 0 0 0.04 0.8\nv 0 1 0 1 1 1\nf 1 2 3\n";
+    let (m, _) = decode_mesh_named(obj.as_bytes(), "t.obj", None).unwrap();
+    let c = colours(&m);
+    assert_colour(c[0], [0.5, 0.25, 1.0].map(srgb_decode), "vertex 0");
+    assert_colour(c[1], [0.0, 0.04 / 12.92, srgb_decode(0.8)], "vertex 1");
+    assert_colour(c[2], [1.0; 3], "vertex 2");
+}
+
+/// A PLY triangle with colour properties of type `ty` named `names`, values as written.
+fn ply_coloured(ty: &str, names: [&str; 3], values: [[&str; 3]; 3]) -> Vec<u8> {
+    let mut s = format!(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+         property {ty} {}\nproperty {ty} {}\nproperty {ty} {}\nproperty uchar alpha\n\
+         element face 1\nproperty list uchar int vertex_indices\nend_header\n",
+        names[0], names[1], names[2]
+    );
+    for (p, c) in [[0, 0, 0], [1, 0, 0], [0, 1, 0]].iter().zip(values) {
+        s += &format!("{} {} {} {} {} {} 7\n", p[0], p[1], p[2], c[0], c[1], c[2]);
+    }
+    s += "3 0 1 2\n";
+    s.into_bytes()
+}
+
+#[test]
+fn ply_colours_of_every_type_are_scaled_and_srgb_decoded() {
+    let rgb = ["red", "green", "blue"];
+    let (m, _) = decode_mesh_named(&ply_coloured("uchar", rgb, [["255", "128", "0"], ["10", "20", "30"], ["1", "2", "3"]]), "t.ply", None).unwrap();
+    assert_colour(colours(&m)[0], [1.0, srgb_decode(128.0 / 255.0), 0.0], "uchar");
+    assert_colour(colours(&m)[1], [10.0, 20.0, 30.0].map(|v| srgb_decode(v / 255.0)), "uchar");
+    let (m, _) = decode_mesh_named(&ply_coloured("ushort", ["diffuse_red", "diffuse_green", "diffuse_blue"], [["65535", "32768", "0"], ["0", "0", "0"], ["1", "1", "1"]]), "t.ply", None).unwrap();
+    assert_colour(colours(&m)[0], [1.0, srgb_decode(32768.0 / 65535.0), 0.0], "ushort diffuse_*");
+    let (m, _) = decode_mesh_named(&ply_coloured("float", rgb, [["0.5", "0.25", "1"], ["0", "0", "0"], ["0", "0", "0"]]), "t.ply", None).unwrap();
+    assert_colour(colours(&m)[0], [0.5f32 as f64, 0.25, 1.0].map(srgb_decode), "float");
+    // Binary files read the same colours (the existing writer has no colours: none here).
+    let (m, _) = decode_mesh_named(&ply_bytes(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[vec![0, 1, 2]], Ply::Le), "t.ply", None).unwrap();
+    assert_eq!(m.colours, None);
+    // Only two of the three channels: no colours.
+    let two = String::from_utf8(ply_coloured("uchar", rgb, [["1", "2", "3"]; 3])).unwrap().replace("property uchar blue\n", "property uchar bleu\n");
+    let (m, _) = decode_mesh_named(two.as_bytes(), "t.ply", None).unwrap();
+    assert_eq!(m.colours, None);
+}
+
+#[test]
+fn bad_colours_name_the_vertex() {
+    let e = expect_err(decode_mesh_named(&ply_coloured("float", ["red", "green", "blue"], [["0", "0", "0"], ["0.5", "-0.25", "0"], ["0", "0", "0"]]), "t.ply", None));
+    assert!(matches!(e, IoError::BadColour { vertex: 1, .. }), "{e}");
+    assert!(e.to_string().contains("vertex 1") && e.to_string().contains(">= 0"), "{e}");
+    let e = expect_err(decode_mesh_named(&ply_coloured("float", ["red", "green", "blue"], [["0", "0", "0"], ["0", "0", "0"], ["1e39", "0", "0"]]), "t.ply", None));
+    assert!(matches!(e, IoError::BadColour { vertex: 2, .. }), "{e} (1e39 is infinite in a PLY float)");
+    let e = expect_err(Mesh::new(TWO_SQUARES.to_vec(), vec![[0, 1, 4]], None).unwrap().with_colours(vec![[f64::NAN, 0.0, 0.0]; 6]));
+    assert!(matches!(e, IoError::BadColour { vertex: 0, .. }), "{e}");
+    let m = Mesh::new(TWO_SQUARES[..3].to_vec(), vec![[0, 1, 3]], None);
+    assert!(m.is_err(), "index 3 of 3 vertices");
+    let m = Mesh::new(TWO_SQUARES.to_vec(), vec![[0, 1, 4]], None).unwrap();
+    let e = expect_err(m.clone().with_colours(vec![[1.0; 3]; 5]));
+    assert!(matches!(e, IoError::ShapeMismatch { expected: 6, got: 5, .. }), "{e}");
+    let e = expect_err(m.clone().with_colours(vec![[1.0, 1.0, f64::INFINITY]; 6]));
+    assert!(matches!(e, IoError::BadColour { vertex: 0, .. }), "{e}");
+    assert_eq!(m.with_colours(vec![[0.5; 3]; 6]).unwrap().colours, Some(vec![[0.5; 3]; 6]));
+}
+
+#[test]
+fn gltf_colour_is_base_colour_factor_times_colour_0() {
+    // Primitive 0: material 0 (factor 0.5, 0.25, 1) and COLOR_0 as normalised u8 VEC4;
+    // primitive 1: no material, no COLOR_0 (the default material: colour 1).
+    let pos: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let mut buf: Vec<u8> = pos.iter().flat_map(|p| p.iter().flat_map(|x| x.to_le_bytes())).collect();
+    let colour_u8: [[u8; 4]; 3] = [[255, 0, 51, 7], [102, 204, 255, 7], [0, 0, 0, 7]];
+    buf.extend(colour_u8.iter().flatten());
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"COLOR_0":1}},"material":0}},
+                                  {{"attributes":{{"POSITION":0}}}}]}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorFactor":[0.5,0.25,1.0,0.5]}}}}],
+        "buffers":[{{"byteLength":{}}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":12}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5121,"normalized":true,"count":3,"type":"VEC4"}}]}}"#,
+        buf.len()
+    );
+    let (m, _) = decode_mesh_named(&glb(&json, &buf), "t.glb", None).unwrap();
+    let c = colours(&m);
+    assert_eq!(c.len(), 6);
+    let f = [0.5, 0.25, 1.0];
+    for (v, k) in colour_u8.iter().enumerate() {
+        assert_colour(c[v], [0, 1, 2].map(|i| f[i] * k[i] as f64 / 255.0), "primitive 0 (linear: no sRGB decoding)");
+    }
+    for v in 3..6 {
+        assert_colour(c[v], [1.0; 3], "primitive 1 (default material)");
+    }
+    // Without materials or COLOR_0 there are no colours.
+    let (b, j) = gltf_parts(&[TWO_SQUARES[0], TWO_SQUARES[1], TWO_SQUARES[3]], &[[0, 1, 2]], None, "");
+    let (m, _) = decode_mesh_named(&glb(&j, &b), "t.glb", None).unwrap();
+    assert_eq!(m.colours, None);
+}
+
+#[test]
+fn cleaning_keeps_colours_with_their_vertices() {
+    let dir = temp_dir("colour-clean");
+    // A degenerate triangle (repeated vertex) is removed; the colours stay one per vertex.
+    let ply = String::from_utf8(ply_coloured("uchar", ["red", "green", "blue"], [["255", "0", "0"], ["0", "255", "0"], ["0", "0", "255"]]))
+        .unwrap()
+        .replace("element face 1", "element face 2")
+        + "3 0 0 1\n";
+    let (m, w) = read_mesh(write(&dir, "t.ply", ply.as_bytes())).unwrap();
+    assert_eq!(w.degenerate_triangles, 1);
+    assert_eq!(m.n_triangles(), 1);
+    assert_eq!(colours(&m), &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
