@@ -479,3 +479,64 @@ def test_coloured_shade_shapes_and_bad_colour_albedos(rng):
             prt.transfer(mesh, 1, albedo=bad)
     with pytest.raises(ArgumentError, match="albedo"):
         prt.transfer(mesh, 1, albedo=np.array([[0.5, -1.0, 0.5]]))
+
+
+# --- mesh colours: files written by trimesh, read by ylm -------------------------------------
+
+
+def _srgb_decode(v):
+    """IEC 61966-2-1 sRGB decoding, written out here."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def _coloured_icosphere():
+    s = trimesh.creation.icosphere(subdivisions=1)
+    rgba = np.random.default_rng(7).integers(0, 256, size=(len(s.vertices), 4), dtype=np.uint8)
+    s.visual.vertex_colors = rgba
+    return s, rgba
+
+
+@pytest.mark.parametrize("ext", ["ply", "glb", "obj"])
+def test_vertex_colours_written_by_trimesh_are_read_in_each_formats_encoding(tmp_path, ext):
+    s, rgba = _coloured_icosphere()
+    path = tmp_path / f"sphere.{ext}"
+    s.export(path)
+    mesh = prt.load_mesh(path)
+    # Match vertices by position (readers may order or split them differently).
+    got = {tuple(np.round(v, 5)): c for v, c in zip(mesh.vertices, mesh.colours)}
+    assert len(got) == len(s.vertices)
+    for v, k in zip(s.vertices, rgba[:, :3]):
+        c = got[tuple(np.round(v, 5))]
+        if ext == "glb":
+            want = k / 255.0  # glTF COLOR_0 is linear
+        else:
+            want = _srgb_decode(k / 255.0)  # PLY and OBJ vertex colours are display (sRGB) colours
+        # OBJ writes the colour as a decimal fraction of 255 (trimesh: 8 digits): ~1e-8.
+        np.testing.assert_allclose(c, want, rtol=0, atol=1e-7 if ext == "obj" else 1e-15)
+
+
+def test_albedo_mesh_bakes_the_colours_and_refuses_a_mesh_without(tmp_path):
+    s, rgba = _coloured_icosphere()
+    path = tmp_path / "sphere.ply"
+    s.export(path)
+    mesh = prt.load_mesh(path)
+    assert "colours" in repr(mesh)
+    a = prt.transfer(mesh, 2, albedo="mesh", mode="shadowed", n_samples=64)
+    b = prt.transfer(mesh, 2, albedo=mesh.colours, mode="shadowed", n_samples=64)
+    assert a.shape == (mesh.n_vertices, 9, 3)
+    np.testing.assert_array_equal(a, b)
+    plain = prt.Mesh(mesh.vertices, mesh.faces)
+    assert plain.colours is None
+    with pytest.raises(ArgumentError, match="no colours"):
+        prt.transfer(plain, 2, albedo="mesh")
+    with pytest.raises(ArgumentError, match="'mesh'"):
+        prt.transfer(plain, 2, albedo="grey")
+    own = prt.Mesh(mesh.vertices, mesh.faces, colours=mesh.colours)
+    np.testing.assert_array_equal(prt.transfer(own, 2, albedo="mesh", mode="shadowed", n_samples=64), a)
+    bad = mesh.colours.copy()
+    bad[5, 1] = -0.5
+    with pytest.raises(ArgumentError, match="vertex 5"):
+        prt.Mesh(mesh.vertices, mesh.faces, colours=bad)
+    with pytest.raises(ShapeError):
+        prt.Mesh(mesh.vertices, mesh.faces, colours=bad[:-1])

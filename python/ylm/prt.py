@@ -114,7 +114,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 
 class Mesh:
-    """A triangle mesh: vertex positions, triangles and per-vertex normals.
+    """A triangle mesh: vertex positions, triangles, per-vertex normals and colours.
 
     Parameters
     ----------
@@ -127,12 +127,19 @@ class Mesh:
         Per-vertex normals (normalised where used; a zero normal marks "no surface" and gets
         zero transfer). ``None`` (default): angle-weighted normals (Thürmer–Wüthrich), see
         ``ylm_io::mesh``; a vertex no non-degenerate triangle uses gets ``[0, 0, 0]``.
+    colours : array_like, shape (V, 3), float64, optional
+        Per-vertex linear RGB diffuse colour, each component finite and >= 0: what
+        ``transfer(mesh, ..., albedo="mesh")`` bakes. ``None`` (default): no colours.
 
     Attributes
     ----------
     vertices : ndarray, shape (V, 3), float64, read-only
     faces : ndarray, shape (F, 3), int64, read-only
     normals : ndarray, shape (V, 3), float64, read-only
+    colours : ndarray, shape (V, 3), float64, read-only, or None
+        From :func:`load_mesh`: OBJ material ``Kd`` (angle-weighted where materials meet) or
+        ``v x y z r g b`` colours (sRGB, decoded), PLY ``red green blue`` (sRGB, decoded),
+        glTF ``baseColorFactor`` × ``COLOR_0`` (linear); ``None`` when the file has none.
     warnings : tuple of str
         What :func:`load_mesh` cleaned or noticed (degenerate triangles removed, duplicate
         triangles, recomputed normals, ...); empty for a mesh built from arrays, which is
@@ -145,17 +152,25 @@ class Mesh:
     DirectionError
         A non-finite vertex (the vertex is named).
     ArgumentError
-        A face index outside ``0 <= index < V`` (the face and index are named).
+        A face index outside ``0 <= index < V`` (the face and index are named); a colour
+        component that is negative or not finite (the vertex is named).
     """
 
-    __slots__ = ("vertices", "faces", "normals", "warnings", "_bvh")
+    __slots__ = ("vertices", "faces", "normals", "colours", "warnings", "_bvh")
 
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
     normals: NDArray[np.float64]
+    colours: Optional[NDArray[np.float64]]
     warnings: Tuple[str, ...]
 
-    def __init__(self, vertices: ArrayLike, faces: ArrayLike, normals: Optional[ArrayLike] = None) -> None:
+    def __init__(
+        self,
+        vertices: ArrayLike,
+        faces: ArrayLike,
+        normals: Optional[ArrayLike] = None,
+        colours: Optional[ArrayLike] = None,
+    ) -> None:
         v = np.array(_points(vertices, "vertices"), dtype=np.float64, copy=True)
         f = np.array(_faces(faces), dtype=np.int64, copy=True)
         computed = np.empty_like(v)
@@ -167,12 +182,20 @@ class Mesh:
             if not np.isfinite(n).all():
                 row = int(np.argmax(~np.isfinite(n).all(axis=1)))
                 raise DirectionError(f"normals: row {row} is not finite: {n[row].tolist()}")
-        self._init(v, f, n, ())
+        c = None
+        if colours is not None:
+            c = np.array(_points(colours, "colours", rows=v.shape[0]), dtype=np.float64, copy=True)
+            bad = ~(np.isfinite(c) & (c >= 0)).all(axis=1)
+            if bad.any():
+                row = int(np.argmax(bad))
+                raise ArgumentError(f"colours: vertex {row} has the colour {c[row].tolist()}; expected finite components >= 0 (linear RGB)")
+        self._init(v, f, n, c, ())
 
-    def _init(self, v: np.ndarray, f: np.ndarray, n: np.ndarray, warnings: Tuple[str, ...]) -> None:
+    def _init(self, v: np.ndarray, f: np.ndarray, n: np.ndarray, c: Optional[np.ndarray], warnings: Tuple[str, ...]) -> None:
         self.vertices = _readonly(v)
         self.faces = _readonly(f)
         self.normals = _readonly(n)
+        self.colours = None if c is None else _readonly(c)
         self.warnings = warnings
         self._bvh: Optional[Bvh] = None
 
@@ -194,7 +217,8 @@ class Mesh:
         return self._bvh
 
     def __repr__(self) -> str:
-        return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}, warnings={len(self.warnings)})"
+        colours = "" if self.colours is None else ", colours"
+        return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}{colours}, warnings={len(self.warnings)})"
 
 
 def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
@@ -203,7 +227,9 @@ def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
     The format is chosen from the magic bytes, then the extension, then the content
     (``ylm_io::mesh::read_mesh``). Positions are in the file's frame and units (no axis
     conversion, no scaling); polygons are fan-triangulated; degenerate triangles are removed;
-    normals come from the file (normalised) or, where it has none, are angle-weighted.
+    normals come from the file (normalised) or, where it has none, are angle-weighted;
+    colours, where the file has them, become :attr:`Mesh.colours` (OBJ material libraries
+    are read relative to the file).
 
     Parameters
     ----------
@@ -224,9 +250,9 @@ def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
     DirectionError
         A non-finite vertex position. :class:`ShapeError`: an empty mesh.
     """
-    v, f, n, warnings = _native.mesh_read(os.fspath(path))
+    v, f, n, c, warnings = _native.mesh_read(os.fspath(path))
     mesh = Mesh.__new__(Mesh)
-    mesh._init(v, f, n, tuple(warnings))
+    mesh._init(v, f, n, c, tuple(warnings))
     return mesh
 
 
@@ -401,7 +427,7 @@ def transfer(
     mode: str = "unshadowed",
     bounces: int = 1,
     n_samples: int = 256,
-    albedo: Union[float, ArrayLike] = 1.0,
+    albedo: Union[float, str, ArrayLike] = 1.0,
     cs_phase: bool = True,
     offset: float = 1e-4,
     threads: Optional[int] = None,
@@ -436,9 +462,10 @@ def transfer(
         Sample directions N, ``1 <= N <= MAX_SAMPLES`` (ignored by ``"unshadowed"``). The
         largest coefficient error of an unoccluded vertex at ``l_max=4`` is about 1e-3·ρ at
         N = 256 and 2e-5·ρ at N = 4096.
-    albedo : float or array_like of shape (V,), (V, C) or (1, C), keyword-only
+    albedo : float, "mesh", or array_like of shape (V,), (V, C) or (1, C), keyword-only
         Diffuse albedo ρ >= 0, finite: one value, one per vertex, or one per vertex and
-        colour channel (C <= 4, e.g. RGB; (1, C) gives every vertex the same colour). A
+        colour channel (C <= 4, e.g. RGB; (1, C) gives every vertex the same colour);
+        ``"mesh"``: the mesh's :attr:`Mesh.colours` (V, 3). A
         coloured albedo bakes a (V, n, C) transfer: the bounces of ``"interreflected"``
         carry colour from surface to surface (colour bleeding), and channel c equals the
         transfer baked with the albedo ``albedo[:, c]``.
@@ -460,7 +487,8 @@ def transfer(
     Raises
     ------
     ArgumentError
-        Unknown ``mode``; ``n_samples``, ``bounces``, ``offset`` or ``albedo`` out of range.
+        Unknown ``mode``; ``n_samples``, ``bounces``, ``offset`` or ``albedo`` out of range;
+        ``albedo="mesh"`` for a mesh without colours.
     LMaxError, ShapeError, DTypeError, DirectionError
         See :mod:`ylm.errors` (and :class:`Mesh` for mesh errors).
 
@@ -479,6 +507,12 @@ def transfer(
     bounces = operator.index(bounces)
     if mode == "interreflected" and bounces < 0:
         raise ArgumentError(f"bounces: {bounces}; expected an integer >= 0")
+    if isinstance(albedo, str):
+        if albedo != "mesh":
+            raise ArgumentError(f"albedo: {albedo!r}; expected a number, an array or 'mesh'")
+        if m.colours is None:
+            raise ArgumentError("albedo='mesh': the mesh has no colours (Mesh.colours is None); expected a mesh read from a file with colours, or Mesh(..., colours=)")
+        albedo = m.colours
     a = np.asarray(albedo)
     nv = m.n_vertices
     if a.dtype.kind not in "fiu":

@@ -182,10 +182,12 @@ enum Command {
         /// Rays (Fibonacci sphere directions) per vertex; about half face the surface.
         #[arg(long, default_value_t = 1024)]
         rays: usize,
-        /// Diffuse albedo of every vertex: one value, or one per colour channel (e.g.
-        /// 0.8,0.5,0.3), which bakes a coloured transfer (V, n, C) with colour bleeding.
-        #[arg(long, default_value = "1", value_parser = prt::parse_albedo)]
-        albedo: prt::AlbedoArg,
+        /// Diffuse albedo: one value for every vertex (default 1), one per colour channel
+        /// (e.g. 0.8,0.5,0.3), or `mesh` for the file's own colours (OBJ material Kd or
+        /// vertex colours, PLY red/green/blue, glTF baseColorFactor × COLOR_0; linear RGB).
+        /// Several channels bake a coloured transfer (V, n, C) with colour bleeding.
+        #[arg(long, value_parser = prt::parse_albedo)]
+        albedo: Option<prt::AlbedoArg>,
         /// Ray origin offset along the normal, relative to the bounding-box diagonal.
         #[arg(long, default_value_t = 1e-4)]
         offset: f64,
@@ -313,7 +315,7 @@ fn main() -> ExitCode {
                 mode,
                 bounces,
                 rays,
-                albedo: albedo.0,
+                albedo,
                 offset,
                 cs_phase: !no_cs_phase,
                 up,

@@ -4,11 +4,11 @@
 //! # `transfer.npz` (NumPy archive, `np.load`)
 //! | member | shape, dtype | |
 //! |---|---|---|
-//! | `transfer` | (V, n) `f64` | $T_{v,i}$: exit radiance $B_v = \sum_i T_{v,i} L_i$ for light $L$ (radiance, same frame and phase) |
+//! | `transfer` | (V, n) or (V, n, C) `f64` | $T_{v,i}$: exit radiance $B_v = \sum_i T_{v,i} L_i$ for light $L$ (radiance, same frame and phase) |
 //! | `vertices` | (V, 3) `f64` | positions, the mesh's own frame |
 //! | `normals` | (V, 3) `f64` | unit vertex normals used (zero for unused vertices) |
 //! | `triangles` | (F, 3) `i64` | the triangles baked (degenerate ones removed) |
-//! | `albedo` | (V,) `f64` | diffuse albedo |
+//! | `albedo` | (V,) or (V, C) `f64` | diffuse albedo per vertex (and channel) |
 //! | `l_max` | () `i64` | |
 //! | `conventions` | () str | JSON, the `coefficients.json` "conventions" keys plus the bake's settings |
 //!
@@ -66,21 +66,80 @@ impl UpArg {
     }
 }
 
-/// `--albedo`: one value, or one per colour channel.
-#[derive(Debug, Clone)]
-pub struct AlbedoArg(pub Vec<f64>);
+/// `--albedo`: one value, one per colour channel, or the mesh's own colours.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AlbedoArg {
+    /// The same albedo at every vertex: 1 value, or 1 per colour channel.
+    Values(Vec<f64>),
+    /// `mesh`: the mesh file's per-vertex linear RGB colours (`ylm_io::mesh`, "Colours").
+    Mesh,
+}
 
-/// Parse `--albedo`: 1 to 4 comma-separated values, each finite and >= 0.
+/// The albedo of a bake, resolved against the mesh.
+enum AlbedoRows {
+    /// (C,): every vertex the same.
+    Uniform(Vec<f64>),
+    /// (V, 3): the mesh's colours.
+    Mesh(Vec<[f64; 3]>),
+}
+
+impl AlbedoRows {
+    fn channels(&self) -> usize {
+        match self {
+            AlbedoRows::Uniform(a) => a.len(),
+            AlbedoRows::Mesh(_) => 3,
+        }
+    }
+
+    /// The render crate's form.
+    fn albedo(&self) -> Albedo {
+        match self {
+            AlbedoRows::Uniform(a) if a.len() == 1 => Albedo::Uniform(a[0]),
+            AlbedoRows::Uniform(a) => Albedo::UniformChannels(a.clone()),
+            AlbedoRows::Mesh(c) => Albedo::PerVertexChannels { channels: 3, values: c.iter().flatten().copied().collect() },
+        }
+    }
+
+    /// (V, C) row-major.
+    fn per_vertex(&self, nv: usize) -> Vec<f64> {
+        match self {
+            AlbedoRows::Uniform(a) => a.repeat(nv),
+            AlbedoRows::Mesh(c) => c.iter().flatten().copied().collect(),
+        }
+    }
+
+    /// For the checkpoint key: the values, or a fingerprint of the mesh's colours.
+    fn key(&self) -> String {
+        match self {
+            AlbedoRows::Uniform(a) => a.iter().map(|a| format!("{a:e}")).collect::<Vec<_>>().join(","),
+            AlbedoRows::Mesh(c) => format!("mesh {:016x}", fingerprint(&[&f64_bytes(c)])),
+        }
+    }
+
+    /// The `albedo` entry of the conventions: a number, a list, or "mesh".
+    fn convention(&self) -> Value {
+        match self {
+            AlbedoRows::Uniform(a) if a.len() == 1 => json!(a[0]),
+            AlbedoRows::Uniform(a) => json!(a),
+            AlbedoRows::Mesh(_) => json!("mesh"),
+        }
+    }
+}
+
+/// Parse `--albedo`: `mesh`, or 1 to 4 comma-separated values, each finite and >= 0.
 pub fn parse_albedo(s: &str) -> Result<AlbedoArg, String> {
+    if s.trim() == "mesh" {
+        return Ok(AlbedoArg::Mesh);
+    }
     let v: Vec<f64> = s
         .split(',')
         .map(|a| a.trim().parse::<f64>().ok().filter(|a| a.is_finite() && *a >= 0.0))
         .collect::<Option<_>>()
-        .ok_or_else(|| format!("{s:?}: expected 1 to 4 comma-separated values, each finite and >= 0 (e.g. 0.8 or 0.8,0.5,0.3)"))?;
+        .ok_or_else(|| format!("{s:?}: expected `mesh` or 1 to 4 comma-separated values, each finite and >= 0 (e.g. 0.8 or 0.8,0.5,0.3)"))?;
     if v.len() > ylm_render::transfer::MAX_CHANNELS {
         return Err(format!("{s:?}: {} values; expected 1 to {} (one per colour channel)", v.len(), ylm_render::transfer::MAX_CHANNELS));
     }
-    Ok(AlbedoArg(v))
+    Ok(AlbedoArg::Values(v))
 }
 
 /// Settings of one bake.
@@ -89,8 +148,9 @@ pub struct Options {
     pub mode: Mode,
     pub bounces: usize,
     pub rays: usize,
-    /// One value (a (V, n) transfer) or one per colour channel C (a (V, n, C) transfer).
-    pub albedo: Vec<f64>,
+    /// One value (a (V, n) transfer), one per colour channel C (a (V, n, C) transfer), or
+    /// the mesh's colours (C = 3). `None`: 1, with a note when the mesh has colours.
+    pub albedo: Option<AlbedoArg>,
     pub offset: f64,
     pub cs_phase: bool,
     pub up: UpArg,
@@ -202,7 +262,23 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         eprintln!("ylm: warning: {w}");
     }
     let nv = mesh.n_vertices();
-    let channels = opts.albedo.len();
+    let albedo = match (&opts.albedo, &mesh.colours) {
+        (Some(AlbedoArg::Values(a)), _) => AlbedoRows::Uniform(a.clone()),
+        (Some(AlbedoArg::Mesh), Some(c)) => AlbedoRows::Mesh(c.clone()),
+        (Some(AlbedoArg::Mesh), None) => {
+            return Err(format!(
+                "--albedo mesh: {} has no colours; expected OBJ material Kd or vertex colours, PLY red/green/blue, or glTF baseColorFactor/COLOR_0 (or give --albedo a value)",
+                mesh_path.display()
+            ))
+        }
+        (None, colours) => {
+            if colours.is_some() {
+                eprintln!("ylm: note: the mesh has colours; baking albedo 1 (--albedo mesh bakes its colours)");
+            }
+            AlbedoRows::Uniform(vec![1.0])
+        }
+    };
+    let channels = albedo.channels();
     let n_sh = (opts.l_max + 1) * (opts.l_max + 1);
     // values per vertex row: n coefficients × C channels
     let n = n_sh * channels;
@@ -216,10 +292,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     if bytes > 64 << 30 {
         return Err(format!("{nv} vertices × {n} values × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
     }
-    let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: match &opts.albedo[..] {
-        [a] => Albedo::Uniform(*a),
-        a => Albedo::UniformChannels(a.to_vec()),
-    } };
+    let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: albedo.albedo() };
     let plan = TransferPlan::new(&mesh, &topts).map_err(|e| e.to_string())?;
     let t_plan = t0.elapsed().as_secs_f64();
     let key = format!(
@@ -230,7 +303,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { opts.bounces } else { 0 },
         if opts.mode == Mode::Unshadowed { 0 } else { opts.rays },
-        opts.albedo.iter().map(|a| format!("{a:e}")).collect::<Vec<_>>().join(","),
+        albedo.key(),
         opts.offset
     );
     let ck_path = checkpoint_path(output);
@@ -347,7 +420,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     for p in &ck.passes[1..] {
         transfer.iter_mut().zip(p).for_each(|(t, b)| *t += b);
     }
-    let conv = conventions(opts, &plan);
+    let conv = conventions(opts, &plan, &albedo);
     let mut npz = ylm_io::npz::NpzWriter::new();
     let tris: Vec<i64> = mesh.triangles.iter().flatten().map(|&i| i as i64).collect();
     let e = |e: ylm_io::IoError| e.to_string();
@@ -356,7 +429,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     npz.add("vertices", &[nv, 3], &mesh.positions.iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("normals", &[nv, 3], &plan.normals().iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("triangles", &[mesh.n_triangles(), 3], &tris).map_err(e)?;
-    npz.add("albedo", &a_shape, &opts.albedo.repeat(nv)).map_err(e)?;
+    npz.add("albedo", &a_shape, &albedo.per_vertex(nv)).map_err(e)?;
     npz.add("l_max", &[], &[opts.l_max as i64]).map_err(e)?;
     npz.add_str("conventions", &serde_json::to_string(&Value::Object(conv)).expect("JSON")).map_err(e)?;
     npz.write(output).map_err(e)?;
@@ -378,7 +451,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
 }
 
 /// The `conventions` JSON of `transfer.npz`.
-fn conventions(opts: &Options, plan: &TransferPlan) -> Map<String, Value> {
+fn conventions(opts: &Options, plan: &TransferPlan, albedo: &AlbedoRows) -> Map<String, Value> {
     let mut c = Map::new();
     c.insert("normalisation".into(), json!("orthonormal"));
     c.insert("cs_phase".into(), json!(opts.cs_phase));
@@ -394,10 +467,11 @@ fn conventions(opts: &Options, plan: &TransferPlan) -> Map<String, Value> {
     c.insert("rays".into(), json!(if opts.mode == Mode::Unshadowed { 0 } else { opts.rays }));
     c.insert("sampling".into(), json!("fibonacci sphere, equal weights 4π/N"));
     c.insert("offset".into(), json!(plan.epsilon()));
-    // a number for one channel, a list for several
-    c.insert("albedo".into(), if let [a] = opts.albedo[..] { json!(a) } else { json!(opts.albedo) });
+    // a number for one channel, a list for several, "mesh" for the mesh's colours (the
+    // npz `albedo` array holds the values in every case)
+    c.insert("albedo".into(), albedo.convention());
     // 1: transfer (V, n), the same for every light channel; C: (V, n, C), channel c of the
     // transfer for channel c of the light
-    c.insert("channels".into(), json!(opts.albedo.len()));
+    c.insert("channels".into(), json!(albedo.channels()));
     c
 }

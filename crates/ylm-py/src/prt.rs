@@ -73,13 +73,14 @@ fn mesh(v: &[f64], f: &[i64], n: Option<&[f64]>) -> Result<Mesh, RenderError> {
 }
 
 /// Read a mesh file: (vertices (V, 3) f64, faces (F, 3) i64, normals (V, 3) f64,
-/// warnings). Normals are the file's (normalised) or angle-weighted; see `ylm.prt.load_mesh`.
+/// colours (V, 3) f64 linear RGB or None, warnings). Normals are the file's (normalised) or
+/// angle-weighted; see `ylm.prt.load_mesh`.
 #[pyfunction]
 #[allow(clippy::type_complexity)]
 fn mesh_read<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>, Vec<String>)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>, Option<Bound<'py, PyArray2<f64>>>, Vec<String>)> {
     let (m, w) = render(py, || Ok(ylm_io::mesh::read_mesh(&path)?))?;
     let nv = m.n_vertices();
     let normals = match m.normals {
@@ -93,6 +94,7 @@ fn mesh_read<'py>(
         PyArray1::from_vec(py, flat(m.positions)).reshape([nv, 3])?,
         PyArray1::from_vec(py, faces).reshape([nf, 3])?,
         PyArray1::from_vec(py, flat(normals)).reshape([nv, 3])?,
+        m.colours.map(|c| PyArray1::from_vec(py, flat(c)).reshape([nv, 3])).transpose()?,
         w.messages(),
     ))
 }

@@ -275,3 +275,110 @@ fn a_coloured_albedo_bakes_channels_that_each_equal_a_scalar_bake_and_renders_th
     assert!(!d.join("x.png").exists() && !d.join("x.npz").exists());
     std::fs::remove_dir_all(d).unwrap();
 }
+
+/// An open box as OBJ text + its MTL: a floor [0, 1]² at z = 0 (material `white`, Kd 0.75)
+/// between a red wall at x = 0 (Kd 0.8 0.1 0.1, facing +x) and a green wall at x = 1
+/// (Kd 0.1 0.8 0.1, facing −x), each a `cells`² grid; the walls' bottom rows repeat the
+/// floor's edge positions (separate `v` lines, so the reader welds them).
+fn coloured_box_obj(cells: usize) -> (String, String) {
+    let mut s = String::from("mtllib box.mtl\n");
+    let mut base = 1;
+    let mut grid = |s: &mut String, mat: &str, o: [f64; 3], a: [f64; 3], b: [f64; 3]| {
+        *s += &format!("usemtl {mat}\n");
+        let k = cells + 1;
+        for j in 0..k {
+            for i in 0..k {
+                let (u, v) = (i as f64 / cells as f64, j as f64 / cells as f64);
+                let p: Vec<String> = (0..3).map(|c| (o[c] + u * a[c] + v * b[c]).to_string()).collect();
+                *s += &format!("v {}\n", p.join(" "));
+            }
+        }
+        for j in 0..cells {
+            for i in 0..cells {
+                let q = base + j * k + i;
+                *s += &format!("f {} {} {} {}\n", q, q + 1, q + k + 1, q + k);
+            }
+        }
+        base += k * k;
+    };
+    grid(&mut s, "white", [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    grid(&mut s, "red", [0.0; 3], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+    grid(&mut s, "green", [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]);
+    let mtl = "newmtl white\nKd 0.75 0.75 0.75\nnewmtl red\nKd 0.8 0.1 0.1\nnewmtl green\nKd 0.1 0.8 0.1\n".to_string();
+    (s, mtl)
+}
+
+#[test]
+fn albedo_mesh_bakes_the_material_colours_and_the_walls_bleed_onto_the_floor() {
+    let d = dir("mesh-albedo");
+    let (obj, mtl) = coloured_box_obj(6);
+    let mesh = d.join("box.obj");
+    write(&mesh, &obj);
+    write(&d.join("box.mtl"), &mtl);
+    let args = ["prt", "--rays", "256", "--l-max", "2", "--up", "z", "--no-progress"];
+    // Unshadowed: linear in the albedo, so channel c is ρ_{v,c} times the albedo-1 bake.
+    let (t, one) = (d.join("u.npz"), d.join("u1.npz"));
+    run_ok(ylm().args(args).args(["--mode", "unshadowed", "--albedo", "mesh", "-o"]).arg(&t).arg(&mesh));
+    let e = ylm().args(args).args(["--mode", "unshadowed", "-o"]).arg(&one).arg(&mesh).output().unwrap();
+    assert!(String::from_utf8_lossy(&e.stderr).contains("--albedo mesh"), "the default names --albedo mesh when the mesh has colours");
+    let npz = ylm_io::npz::read(&t).unwrap();
+    let (nv, n) = (npz.get("vertices").unwrap().shape[0], 9);
+    assert_eq!(nv, 3 * 49 - 2 * 7, "the walls' bottom rows weld to the floor's edges");
+    assert_eq!(npz.get("transfer").unwrap().shape, [nv, n, 3]);
+    assert_eq!(npz.get("albedo").unwrap().shape, [nv, 3]);
+    let NpyData::Str(conv) = &npz.get("conventions").unwrap().data else { panic!("conventions is not a string") };
+    let conv: serde_json::Value = serde_json::from_str(&conv[0]).unwrap();
+    assert_eq!((conv["channels"].clone(), conv["albedo"].clone()), (serde_json::json!(3), serde_json::json!("mesh")));
+    let pos = f64s(npz.get("vertices").unwrap());
+    let albedo = f64s(npz.get("albedo").unwrap());
+    // The albedo: each surface's Kd inside, the mean of the two at a seam (each side weighs
+    // an angle of π, or π/2 at a corner: equal either way).
+    let (white, red, green) = ([0.75; 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1]);
+    for v in 0..nv {
+        let p = &pos[3 * v..3 * v + 3];
+        let mean = |a: [f64; 3], b: [f64; 3]| [0, 1, 2].map(|c| (a[c] + b[c]) / 2.0);
+        let want = match (p[0], p[2]) {
+            (x, 0.0) if x == 0.0 => mean(white, red),
+            (x, 0.0) if x == 1.0 => mean(white, green),
+            (_, 0.0) => white,
+            (x, _) if x == 0.0 => red,
+            _ => green,
+        };
+        for c in 0..3 {
+            assert!((albedo[3 * v + c] - want[c]).abs() < 1e-15, "vertex {v} at {p:?}: albedo {:?}, expected {want:?}", &albedo[3 * v..3 * v + 3]);
+        }
+    }
+    let (colour, scalar) = (f64s(npz.get("transfer").unwrap()), f64s(ylm_io::npz::read(&one).unwrap().get("transfer").unwrap()));
+    for v in 0..nv {
+        for i in 0..n {
+            for c in 0..3 {
+                let (got, want) = (colour[(v * n + i) * 3 + c], albedo[3 * v + c] * scalar[v * n + i]);
+                assert!((got - want).abs() <= 1e-15 * want.abs().max(1e-3), "vertex {v} coefficient {i} channel {c}: {got} against {want}");
+            }
+        }
+    }
+    // One bounce: the white floor's red minus green is bounce light only (its direct part is
+    // grey), red near the red wall and green near the green one.
+    let t = d.join("b.npz");
+    run_ok(ylm().args(args).args(["--mode", "interreflected", "--bounces", "1", "--albedo", "mesh", "-o"]).arg(&t).arg(&mesh));
+    let tr = f64s(ylm_io::npz::read(&t).unwrap().get("transfer").unwrap());
+    let mut checked = 0;
+    for v in 0..nv {
+        let (x, z) = (pos[3 * v], pos[3 * v + 2]);
+        if z != 0.0 || x == 0.0 || x == 1.0 || (x - 0.5).abs() < 0.1 {
+            continue;
+        }
+        let (r, g, b) = (tr[v * n * 3], tr[v * n * 3 + 1], tr[v * n * 3 + 2]);
+        assert!(if x < 0.5 { r > g } else { g > r }, "floor vertex at x = {x}: DC (r, g) = ({r}, {g})");
+        assert!(b < r.max(g), "floor vertex at x = {x}: blue {b} is not the weakest");
+        checked += 1;
+    }
+    assert_eq!(checked, 4 * 7, "floor vertices of the 4 columns 0 < x < 1, x != 1/2, 7 rows each");
+    // A mesh without colours: --albedo mesh is refused by name, nothing is written.
+    let plain = d.join("plain.obj");
+    write(&plain, &scene_obj(2, false));
+    let e = run_err(ylm().args(args).args(["--albedo", "mesh", "-o"]).arg(d.join("x.npz")).arg(&plain));
+    assert!(e.contains("--albedo mesh") && e.contains("has no colours") && e.contains("plain.obj"), "{e}");
+    assert!(!d.join("x.npz").exists());
+    std::fs::remove_dir_all(d).unwrap();
+}
