@@ -29,37 +29,35 @@ if worst > 1e-3:
     sys.exit("angular map and vertical cross disagree: a layout is mis-oriented")
 PY
 YLM="$ylm" ./scripts/reproduce-rh-table.sh "${1:-../shared/data}"
-# The Cornell box's materials (cornell_box.mtl: white, red Kd 1 0 0, green Kd 0 1 0) baked
-# with --albedo mesh: a vertex only the red wall uses has zero green and blue transfer
-# (ρ_g = ρ_b = 0 there, directly and after a bounce), and the white surfaces get colour.
+# The Cornell box's materials (cornell_box.mtl: white, red Kd 1 0 0 on the wall at x ≈ 550,
+# green Kd 0 1 0 at x = 0) baked with --albedo mesh and 2 bounces: the white blocks' faces
+# that look at the red wall (normal x > 0.9) must come out redder than green, those that
+# look at the green wall greener than red (colour bleeding, from the file's own materials).
 box="${1:-../shared/data}/meshes/tinyobjloader/cornell_box.obj"
 if [ -f "$box" ]; then
     "$ylm" prt "$box" --mode interreflected --bounces 2 --rays 256 --l-max 2 --albedo mesh --no-progress -o "$out/box.npz" > /dev/null
     python3 - "$out/box.npz" <<'PY'
-import struct, sys, zipfile
+import ast, struct, sys, zipfile
 z = zipfile.ZipFile(sys.argv[1])
 def load(name):
     b = z.read(name + ".npy")
     hl = struct.unpack("<H", b[8:10])[0]
-    header = eval(b[10:10 + hl].decode("latin1"))
+    shape = ast.literal_eval(b[10:10 + hl].decode("latin1"))["shape"]
     n = 1
-    for s in header["shape"]:
+    for s in shape:
         n *= s
-    return header["shape"], struct.unpack(f"<{n}d", b[10 + hl:10 + hl + 8 * n])
-(nv, ch), albedo = load("albedo")
+    return shape, struct.unpack(f"<{n}d", b[10 + hl:10 + hl + 8 * n])
+(nv, _), albedo = load("albedo")
 (_, n, _), t = load("transfer")
-red = [v for v in range(nv) if albedo[3 * v:3 * v + 3] == (1.0, 0.0, 0.0)]
+_, normals = load("normals")
 white = [v for v in range(nv) if albedo[3 * v:3 * v + 3] == (1.0, 1.0, 1.0)]
-if not red or not white:
-    sys.exit(f"cornell box: expected pure red and white vertices, got albedo {albedo[:12]}...")
-for v in red:
-    gb = [t[(v * n + i) * 3 + c] for i in range(n) for c in (1, 2)]
-    if any(x != 0.0 for x in gb):
-        sys.exit(f"cornell box: red-wall vertex {v} has green/blue transfer")
-tinted = sum(1 for v in white if abs(t[v * n * 3] - t[v * n * 3 + 1]) > 1e-3 * abs(t[v * n * 3]))
-print(f"cornell box --albedo mesh: {len(red)} red-wall vertices with zero green/blue transfer, {tinted} of {len(white)} white vertices tinted by the walls")
-if tinted == 0:
-    sys.exit("cornell box: no colour bleeding onto the white surfaces")
+dc = lambda v, c: t[v * n * 3 + c]
+to_red = [v for v in white if normals[3 * v] > 0.9]
+to_green = [v for v in white if normals[3 * v] < -0.9]
+bad = [v for v in to_red if not dc(v, 0) > dc(v, 1)] + [v for v in to_green if not dc(v, 1) > dc(v, 0)]
+print(f"cornell box --albedo mesh: {len(to_red)} white vertices facing the red wall are red-tinted, {len(to_green)} facing the green wall green-tinted")
+if len(to_red) < 2 or len(to_green) < 2 or bad:
+    sys.exit(f"cornell box: no colour bleeding as expected (vertices {bad}; {len(to_red)}, {len(to_green)} facing the walls)")
 PY
 fi
 echo "shared-data checks passed"
