@@ -370,11 +370,9 @@ fn read_vec3(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Result<
 
 /// A `COLOR_0` accessor as linear RGB in [0, 1] (alpha dropped).
 fn read_colour(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Result<Vec<[f64; 3]>, IoError> {
-    let width = match acc.dimensions() {
-        Dimensions::Vec3 => 3,
-        Dimensions::Vec4 => 4,
-        d => return Err(corrupt(what, format!("COLOR_0 is {d:?}; expected VEC3 or VEC4"))),
-    };
+    if !matches!(acc.dimensions(), Dimensions::Vec3 | Dimensions::Vec4) {
+        return Err(corrupt(what, format!("COLOR_0 is {:?}; expected VEC3 or VEC4", acc.dimensions())));
+    }
     let (size, scale) = match acc.data_type() {
         DataType::F32 => (4, 1.0),
         DataType::U8 if acc.normalized() => (1, 1.0 / u8::MAX as f64),
@@ -387,7 +385,6 @@ fn read_colour(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Resul
         }
     };
     let (data, stride, count) = accessor_bytes(acc, buffers, what)?;
-    debug_assert!(acc.size() >= width * size);
     Ok((0..count)
         .map(|i| {
             let e = &data[i * stride..];

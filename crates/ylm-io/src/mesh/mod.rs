@@ -28,7 +28,7 @@
 //!
 //! A colour given per face (an OBJ material) becomes per vertex by the same angle weighting
 //! as the normals: a vertex shared by faces of several materials takes
-//! $\sum_f lpha_f(v)\,\mathbf k_f / \sum_f lpha_f(v)$ over its non-degenerate faces,
+//! $\sum_f \alpha_f(v)\,\mathbf k_f / \sum_f \alpha_f(v)$ over its non-degenerate faces,
 //! so the colour is independent of how a polygon was triangulated. Alpha channels and
 //! textures (`map_Kd`, `baseColorTexture`) are not read; a note says so.
 //!

@@ -29,20 +29,19 @@ struct Vertex {
 
 /// A colour component scaled to [0, 1]: integers by their type's maximum.
 fn colour_component(p: &Property) -> Option<f64> {
-    Some(match *p {
-        Property::Char(v) => v as f64 / i8::MAX as f64,
-        Property::UChar(v) => v as f64 / u8::MAX as f64,
-        Property::Short(v) => v as f64 / i16::MAX as f64,
-        Property::UShort(v) => v as f64 / u16::MAX as f64,
-        Property::Int(v) => v as f64 / i32::MAX as f64,
-        Property::UInt(v) => v as f64 / u32::MAX as f64,
-        Property::Float(v) => v as f64,
-        Property::Double(v) => v,
-        _ => return None,
-    })
+    let max = match *p {
+        Property::Char(_) => i8::MAX as f64,
+        Property::UChar(_) => u8::MAX as f64,
+        Property::Short(_) => i16::MAX as f64,
+        Property::UShort(_) => u16::MAX as f64,
+        Property::Int(_) => i32::MAX as f64,
+        Property::UInt(_) => u32::MAX as f64,
+        _ => 1.0,
+    };
+    scalar(p).map(|v| v / max)
 }
 
-/// The colour property names, in order of preference.
+/// The colour property names: either set, all three of it.
 const COLOUR_NAMES: [[&str; 3]; 2] = [["red", "green", "blue"], ["diffuse_red", "diffuse_green", "diffuse_blue"]];
 
 fn scalar(p: &Property) -> Option<f64> {
@@ -168,10 +167,8 @@ fn decode_inner(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
             }
         }
     }
-    let has_normals = ["nx", "ny", "nz"]
-        .iter()
-        .all(|c| matches!(vdef.properties.get(*c).map(|p| &p.data_type), Some(PropertyType::Scalar(_))));
     let scalar_prop = |c: &str| matches!(vdef.properties.get(c).map(|p| &p.data_type), Some(PropertyType::Scalar(_)));
+    let has_normals = ["nx", "ny", "nz"].iter().all(|c| scalar_prop(c));
     let has_colours = COLOUR_NAMES.iter().any(|names| names.iter().all(|c| scalar_prop(c)));
     let mut notes = Vec::new();
     if let Some(fdef) = header.elements.get("face") {
