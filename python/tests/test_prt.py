@@ -540,3 +540,117 @@ def test_albedo_mesh_bakes_the_colours_and_refuses_a_mesh_without(tmp_path):
         prt.Mesh(mesh.vertices, mesh.faces, colours=bad)
     with pytest.raises(ShapeError):
         prt.Mesh(mesh.vertices, mesh.faces, colours=bad[:-1])
+
+
+# --- Glossy transfer ---------------------------------------------------------------------
+
+#: Glossy matrices rebuilt in numpy from the same visibility and ylm's SH values: the same
+#: sums in another order (n² entries of ~N/2 products of O(1) values).
+TOL_GLOSSY_SUM = 1e-12
+#: The glossy view integral by brute force on a fine Gauss–Legendre grid: the Phong lobe
+#: max(cos, 0)^3 has a kink (third-derivative jump) at its horizon, so a 200-ring rule
+#: leaves ~1e-7 of an O(1) radiance; margin 100x.
+TOL_LOBE_QUADRATURE = 1e-5
+
+
+def test_glossy_shadowed_is_the_visible_outer_product_and_its_visibility_is_embrees():
+    """M^S = (4π/N) Σ_s V H' y(ω_s) y(ω_s)ᵀ, rebuilt from ylm's single-ray Bvh on the bake's
+    own Fibonacci rays; that visibility against Embree's on the same rays."""
+    ray_pyembree = pytest.importorskip("trimesh.ray.ray_pyembree")
+    pytest.importorskip("embreex")
+    tm = trimesh.creation.torus(major_radius=1.0, minor_radius=0.4, major_sections=24, minor_sections=12)
+    mesh = prt.Mesh(tm.vertices, tm.faces)
+    l_max, n_samples = 3, 256
+    M = prt.glossy_transfer(mesh, l_max, mode="shadowed", n_samples=n_samples)
+    nv, n = mesh.n_vertices, (l_max + 1) ** 2
+    assert M.shape == (nv, n, n)
+    np.testing.assert_array_equal(M, np.swapaxes(M, 1, 2))
+    dirs = ylm.grid.fibonacci(n_samples).dirs
+    Y = ylm.sh.eval(dirs, l_max)
+    eps = 1e-4 * np.linalg.norm(mesh.vertices.max(0) - mesh.vertices.min(0))
+    normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
+    bvh = prt.Bvh(mesh.vertices, mesh.faces)
+    emb = ray_pyembree.RayMeshIntersector(tm)
+    disagree = total = 0
+    for v in range(0, nv, 7):
+        up = dirs @ normals[v] > 0
+        o = np.broadcast_to(mesh.vertices[v] + eps * normals[v], (int(up.sum()), 3))
+        ours = ~bvh.occluded(o, dirs[up])
+        theirs = ~emb.intersects_any(o, dirs[up])
+        disagree += int((ours != theirs).sum())
+        total += len(ours)
+        Yv = Y[up][ours]
+        np.testing.assert_allclose(M[v], 4 * np.pi / n_samples * Yv.T @ Yv, rtol=0, atol=TOL_GLOSSY_SUM)
+    assert disagree <= max(1, FRAC_GRAZING * total), f"{disagree} of {total} rays disagree with Embree"
+    # the torus shadows itself: the inner ring sees less sky than the outer
+    m00 = M[:, 0, 0]
+    assert m00.min() < 0.4 * m00.max() and m00.max() <= 0.5 + 1e-12
+
+
+def test_glossy_view_transfer_is_the_phong_lobe_over_the_transferred_radiance(rng):
+    """An unoccluded vertex under a random band-limited light, seen from a few eyes:
+    g · L against the lobe integrated by brute force, ∫ L'(ω) (p+1)/(2π) max(ω·r, 0)^p dω
+    with L' = M L on a fine Gauss–Legendre grid, and M L against the hemisphere-masked
+    light projected on the same grid."""
+    normal = np.array([0.3, -0.2, 0.93])
+    normal /= np.linalg.norm(normal)
+    t1 = np.cross(normal, [1.0, 0.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    mesh = prt.Mesh(np.array([[0.0, 0.0, 0.0], t1, t2]), np.array([[0, 1, 2]]))
+    l_max, p = 4, 3.0
+    n = (l_max + 1) ** 2
+    M = prt.glossy_transfer(mesh, l_max)
+    L = rng.normal(size=n)
+    grid = ylm.grid.gauss_legendre(199)
+    th, ph = np.meshgrid(grid.theta, grid.phi, indexing="ij")
+    w = np.repeat(grid.weights, grid.phi.size)
+    xyz = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=-1).reshape(-1, 3)
+    Y = ylm.sh.eval(xyz, 2 * l_max + 2)[:, :n]
+    # M L: the light masked to the upper hemisphere, projected (exact to quadrature: a step
+    # at the horizon, so only to ~1e-4 on this grid; checked loosely, the shading tightly)
+    masked = (Y @ L) * (xyz @ normal > 0)
+    np.testing.assert_allclose(M[0] @ L, Y.T @ (w * masked), atol=2e-3)
+    Lp = Y @ (M[0] @ L)  # L'(ω), band-limited
+    for eye in ([0.0, 0.0, 4.0], [3.0, -1.0, 0.7], [-1.0, 2.0, 2.0]):
+        g = prt.glossy_view_transfer(M, mesh, eye, shininess=p)
+        assert g.shape == (3, n)
+        e = np.asarray(eye) / np.linalg.norm(eye)
+        r = 2 * (normal @ e) * normal - e
+        lobe = (p + 1) / (2 * np.pi) * np.maximum(xyz @ r, 0.0) ** p
+        want = np.sum(w * Lp * lobe)
+        assert abs(g[0] @ L - want) < TOL_LOBE_QUADRATURE, (eye, g[0] @ L, want)
+    # an explicit lobe is the same as the Phong one
+    from ylm import kernels
+    np.testing.assert_array_equal(prt.glossy_view_transfer(M, mesh, [0, 0, 4], lobe=kernels.phong(p, l_max).a_hat),
+                                  prt.glossy_view_transfer(M, mesh, [0, 0, 4], shininess=p))
+
+
+def test_glossy_interreflected_and_bad_input(rng):
+    tm = trimesh.creation.box(extents=(2.0, 2.0, 0.2))
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    ball.apply_translation((0.0, 0.0, 0.8))
+    both = trimesh.util.concatenate([tm, ball])
+    mesh = prt.Mesh(both.vertices, both.faces)
+    rgb = np.tile([0.9, 0.3, 0.1], (mesh.n_vertices, 1))
+    Ms = prt.glossy_transfer(mesh, 2, mode="shadowed", n_samples=128, albedo=rgb)
+    Mi = prt.glossy_transfer(mesh, 2, mode="interreflected", bounces=2, n_samples=128, albedo=rgb, threads=1)
+    assert Mi.shape == (mesh.n_vertices, 9, 9, 3)
+    np.testing.assert_array_equal(Mi, prt.glossy_transfer(mesh, 2, mode="interreflected", bounces=2, n_samples=128, albedo=rgb, threads=2))
+    # the shadowed part repeats in every channel; the gathered light is ordered like the albedo
+    np.testing.assert_array_equal(Ms[..., 0], Ms[..., 2])
+    gathered = (Mi - Ms)[:, 0, 0, :]
+    assert (gathered[:, 0] >= gathered[:, 1]).all() and (gathered[:, 1] >= gathered[:, 2]).all()
+    assert gathered[:, 0].max() > 0.01
+    with pytest.raises(ShapeError, match="glossy"):
+        prt.glossy_view_transfer(Mi[:, :4], mesh, [0, 0, 3])
+    with pytest.raises(ShapeError, match="glossy"):
+        prt.glossy_view_transfer(Mi[:5], mesh, [0, 0, 3])
+    with pytest.raises(ArgumentError, match="eye"):
+        prt.glossy_view_transfer(Mi, mesh, [0, np.nan, 3])
+    with pytest.raises(ArgumentError, match="shininess"):
+        prt.glossy_view_transfer(Mi, mesh, [0, 0, 3], shininess=-2)
+    with pytest.raises(ShapeError, match="lobe"):
+        prt.glossy_view_transfer(Mi, mesh, [0, 0, 3], lobe=[1.0, 0.5])
+    with pytest.raises(ArgumentError, match="mode"):
+        prt.glossy_transfer(mesh, 2, mode="glossy")

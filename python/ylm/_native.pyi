@@ -229,6 +229,17 @@ def transfer_into(
     offset: float,
     out: np.ndarray,
     threads: Optional[int] = None,
+    glossy: bool = False,
+) -> None: ...
+def glossy_view_transfer_into(
+    glossy: np.ndarray,
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    eye: tuple[float, float, float],
+    lobe: np.ndarray,
+    cs_phase: bool,
+    out: np.ndarray,
+    threads: Optional[int] = None,
 ) -> None: ...
 
 @final

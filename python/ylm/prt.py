@@ -20,6 +20,7 @@ Triangles are counter-clockwise seen from the side their normal points to.
 
 from __future__ import annotations
 
+import math
 import operator
 import os
 from typing import NamedTuple, Optional, Tuple, Union
@@ -39,6 +40,8 @@ __all__ = [
     "occluded",
     "intersect",
     "transfer",
+    "glossy_transfer",
+    "glossy_view_transfer",
     "shade",
     "MODES",
     "MAX_SAMPLES",
@@ -497,6 +500,23 @@ def transfer(
     Directions are in the mesh's own frame: project the light in that frame, with the same
     ``cs_phase``. Cost: shadowed is V·N any-hit rays, each bounce V·N closest-hit rays.
     """
+    return _bake(mesh, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, threads, glossy=False)
+
+
+def _bake(
+    mesh: MeshLike,
+    l_max: int,
+    mode: str,
+    bounces: int,
+    n_samples: int,
+    albedo: Union[float, str, ArrayLike],
+    cs_phase: bool,
+    offset: float,
+    threads: Optional[int],
+    *,
+    glossy: bool,
+) -> NDArray[np.float64]:
+    """The checks and the native call of :func:`transfer` and :func:`glossy_transfer`."""
     if mode not in MODES:
         raise ArgumentError(f"mode: {mode!r}; expected one of {', '.join(map(repr, MODES))}")
     m = _as_mesh(mesh)
@@ -526,10 +546,147 @@ def transfer(
     else:
         raise ShapeError(f"albedo: expected a float or shape ({nv},), ({nv}, C) or (1, C) with 1 <= C <= 4, got {a.shape}")
     channels = (alb.shape[1],) if isinstance(alb, np.ndarray) and alb.ndim == 2 else ()
-    out = np.empty((nv, (l_max + 1) ** 2) + channels)
+    n = (l_max + 1) ** 2
+    out = np.empty((nv, n, n) + channels if glossy else (nv, n) + channels)
     _native.transfer_into(
         m.vertices, m.faces, m.normals, l_max, mode, bounces if mode == "interreflected" else 0,
-        n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads),
+        n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads), glossy=glossy,
+    )
+    return out
+
+
+def glossy_transfer(
+    mesh: MeshLike,
+    l_max: int,
+    *,
+    mode: str = "unshadowed",
+    bounces: int = 1,
+    n_samples: int = 256,
+    albedo: Union[float, str, ArrayLike] = 1.0,
+    cs_phase: bool = True,
+    offset: float = 1e-4,
+    threads: Optional[int] = None,
+) -> NDArray[np.float64]:
+    """Per-vertex glossy transfer matrices (Sloan, Kautz & Snyder 2002, §6).
+
+    The light reaching vertex ``p`` after shadowing (and interreflection), the
+    *transferred incident radiance*, has SH coefficients ``L'_p = M[p] @ L`` for distant
+    lighting ``L``. With :math:`H'_p(\omega) = [\mathbf n_p\cdot\omega > 0]`:
+
+    - ``"unshadowed"``: :math:`M_{p,ij} = \int H'_p\,y_i\,y_j\,d\omega`, by a quadrature
+      exact for these products (no rays); ``M(n) + M(-n)`` is the identity;
+    - ``"shadowed"``: :math:`\frac{4\pi}{N}\sum_s V_p(\omega_s) H'_p(\omega_s)\,
+      y_i(\omega_s)\,y_j(\omega_s)` over N Fibonacci directions;
+    - ``"interreflected"``: shadowed plus :math:`\frac{4\pi}{N}\sum_s (1 - V_p) H'_p\,
+      y_i(\omega_s)\,T_{q_s, j}`: the surfaces hit are diffuse, and leave with their
+      interreflected transfer ``T`` (:func:`transfer` with the same settings, ``bounces``
+      bounces) at the hit point :math:`q_s`.
+
+    The matrices hold no albedo of their own vertex (a specular reflectance scales them
+    when shading); ``albedo`` colours the interreflected light, and with C channels the
+    result is (V, n, n, C). Shade with :func:`glossy_view_transfer`.
+
+    Parameters
+    ----------
+    mesh, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, threads
+        As :func:`transfer`. The sampling error is larger than the diffuse transfer's (the
+        integrand steps at the horizon): at ``l_max=4`` about 2e-2 at N = 256 and 3e-3 at
+        N = 4096 for an unoccluded vertex.
+
+    Returns
+    -------
+    ndarray, shape (V, n, n) or (V, n, n, C), float64
+        ``M[p, i, j]``: row ``i`` is the transferred radiance's coefficient, column ``j``
+        the light's, both in the index ``l*(l+1)+m``; zero for vertices with a zero normal.
+
+    Raises
+    ------
+    As :func:`transfer`.
+    """
+    return _bake(mesh, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, threads, glossy=True)
+
+
+def glossy_view_transfer(
+    glossy: ArrayLike,
+    mesh: MeshLike,
+    eye: ArrayLike,
+    *,
+    shininess: float = 8.0,
+    lobe: Optional[ArrayLike] = None,
+    cs_phase: bool = True,
+    threads: Optional[int] = None,
+) -> NDArray[np.float64]:
+    """The transfer vectors of glossy vertices seen from ``eye``: glossy shading as a dot product.
+
+    For a view fixed by the eye position, the glossy exit radiance is linear in the
+    light, ``B_p = g[p] @ L`` (:func:`shade`), with
+
+    .. math:: g_{p,j} = \sum_i \hat g_{l(i)}\,y_i(\mathbf r_p)\,M_{p,i,j},\qquad
+              \mathbf r_p = 2(\mathbf n_p\cdot\mathbf e_p)\,\mathbf n_p - \mathbf e_p,
+
+    where :math:`\mathbf e_p` is the unit vector from the vertex to the eye and
+    :math:`\hat g_l` the Funk–Hecke factors of a lobe symmetric about the reflected view
+    direction: by default the normalised Phong lobe
+    :math:`\frac{p+1}{2\pi}\max(\omega\cdot\mathbf r, 0)^p` with ``p = shininess``
+    (:func:`ylm.kernels.phong`). So :math:`B_p = \int L'_p(\omega)\,G(\omega\cdot
+    \mathbf r_p)\,d\omega` for the band-limited transferred radiance. Multiply by a
+    specular reflectance and add the diffuse transfer for a diffuse + glossy surface.
+    Only broad lobes are resolved at low ``l_max``.
+
+    Parameters
+    ----------
+    glossy : array_like, shape (V, n, n) or (V, n, n, C), float64
+        From :func:`glossy_transfer`.
+    mesh : Mesh or (vertices, faces)
+        The mesh baked; its vertices and :attr:`Mesh.normals` are used.
+    eye : array_like, shape (3,)
+        The eye position, in the mesh's frame.
+    shininess : float, keyword-only
+        Phong exponent ``p >= 0`` (ignored when ``lobe`` is given).
+    lobe : array_like, shape (l_max+1,), optional, keyword-only
+        The lobe's factors :math:`\hat g_l` (e.g. ``ylm.kernels.gaussian(...).a_hat``).
+    cs_phase : bool, keyword-only
+        As the bake.
+    threads : int, optional, keyword-only
+        ``None`` or 0: all cores. Results are bit-identical for any value.
+
+    Returns
+    -------
+    ndarray, shape (V, n) or (V, n, C), float64
+        Zero rows for vertices with a zero normal or at the eye.
+
+    Raises
+    ------
+    ShapeError, DTypeError
+        ``glossy`` or ``lobe`` of the wrong shape for the mesh.
+    ArgumentError
+        A non-finite eye, or ``shininess`` < 0.
+    """
+    m = _as_mesh(mesh)
+    g = np.ascontiguousarray(glossy, dtype=np.float64)
+    if g.ndim not in (3, 4) or g.shape[1] != g.shape[2]:
+        raise ShapeError(f"glossy: expected shape (V, n, n) or (V, n, n, C), got {g.shape}")
+    n = g.shape[1]
+    l_max = math.isqrt(n) - 1
+    if (l_max + 1) ** 2 != n:
+        raise ShapeError(f"glossy: n = {n} is not a square (l_max+1)**2")
+    if lobe is None:
+        shininess = float(shininess)
+        if not (math.isfinite(shininess) and shininess >= 0):
+            raise ArgumentError(f"shininess: {shininess}; expected a finite Phong exponent >= 0")
+        lb = np.ascontiguousarray(_native.kernel_phong(shininess, l_max, True), dtype=np.float64)
+    else:
+        lb = np.ascontiguousarray(lobe, dtype=np.float64)
+        if lb.shape != (l_max + 1,):
+            raise ShapeError(f"lobe: expected shape ({l_max + 1},) for l_max = {l_max}, got {lb.shape}")
+    e = np.asarray(eye, dtype=np.float64)
+    if e.shape != (3,):
+        raise ShapeError(f"eye: expected shape (3,), got {e.shape}")
+    if not np.all(np.isfinite(e)):
+        raise ArgumentError(f"eye: {e.tolist()}; expected a finite point")
+    out = np.empty((g.shape[0], n) + g.shape[3:])
+    _native.glossy_view_transfer_into(
+        g, m.vertices, m.normals, (float(e[0]), float(e[1]), float(e[2])), lb, bool(cs_phase), out, _threads(threads),
     )
     return out
 

@@ -179,6 +179,11 @@ enum Command {
         /// Interreflection bounces (interreflected mode).
         #[arg(long, default_value_t = 1)]
         bounces: usize,
+        /// Also bake glossy transfer matrices (V, n, n) of the same mode, for `ylm render
+        /// --specular` (Sloan et al. 2002, §6): the light reaching each vertex after
+        /// shadowing (and, interreflected, the diffuse light of the surfaces around it).
+        #[arg(long)]
+        glossy: bool,
         /// Rays (Fibonacci sphere directions) per vertex; about half face the surface.
         #[arg(long, default_value_t = 1024)]
         rays: usize,
@@ -256,6 +261,15 @@ enum Command {
         /// What rays that miss the mesh show.
         #[arg(long, value_enum, default_value_t = BackgroundArg::Light)]
         background: BackgroundArg,
+        /// Specular reflectance k_s of a transfer baked with --glossy (default 0.5; 0:
+        /// diffuse only): exit radiance = diffuse + k_s × the glossy lobe over the light
+        /// reaching the vertex.
+        #[arg(long)]
+        specular: Option<f64>,
+        /// Phong exponent p of the glossy lobe ((p+1)/2π cos^p about the mirror direction);
+        /// at low l_max only broad lobes are resolved.
+        #[arg(long, default_value_t = 8.0, allow_hyphen_values = true)]
+        shininess: f64,
         /// Output image: .png (tone-mapped), .exr, .pfm or .hdr (linear). Sequences get _000, _001, ...
         #[arg(short, long, default_value = "render.png")]
         output: PathBuf,
@@ -308,11 +322,12 @@ fn main() -> ExitCode {
             &output,
         ),
         Command::Convert { input, to, from, truncate, output } => convert::run(&input, &to, from.as_deref(), truncate, &output),
-        Command::Prt { mesh, l_max, mode, bounces, rays, albedo, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
+        Command::Prt { mesh, l_max, mode, bounces, glossy, rays, albedo, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
             &mesh,
             &prt::Options {
                 l_max,
                 mode,
+                glossy,
                 bounces,
                 rays,
                 albedo,
@@ -327,7 +342,7 @@ fn main() -> ExitCode {
             },
             &output,
         ),
-        Command::Render { mesh, transfer, light, rotate, turntable, azimuth, elevation, fov, size, supersample, exposure, background, output } => {
+        Command::Render { mesh, transfer, light, rotate, turntable, azimuth, elevation, fov, size, supersample, exposure, background, specular, shininess, output } => {
             (|| {
                 let opts = render::Options {
                     transfer,
@@ -344,6 +359,8 @@ fn main() -> ExitCode {
                         BackgroundArg::Light => ylm_render::shading::Background::Light,
                         BackgroundArg::Black => ylm_render::shading::Background::Black,
                     },
+                    specular,
+                    shininess,
                 };
                 render::run(&mesh, &opts, &output)
             })()

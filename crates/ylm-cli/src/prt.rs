@@ -8,6 +8,7 @@
 //! | `vertices` | (V, 3) `f64` | positions, the mesh's own frame |
 //! | `normals` | (V, 3) `f64` | unit vertex normals used (zero for unused vertices) |
 //! | `triangles` | (F, 3) `i64` | the triangles baked (degenerate ones removed) |
+//! | `glossy` | (V, n, n) or (V, n, n, C) `f64`, with `--glossy` only | $M_{v,ij}$: transferred incident radiance $L'_v = M_v L$ (row i of $L'$, column j of $L$), for glossy shading; no albedo (`ylm_render::transfer`, "Glossy transfer matrices") |
 //! | `albedo` | (V,) or (V, C) `f64` | diffuse albedo per vertex (and channel) |
 //! | `l_max` | () `i64` | |
 //! | `conventions` | () str | JSON, the `coefficients.json` "conventions" keys plus the bake's settings |
@@ -146,6 +147,8 @@ pub fn parse_albedo(s: &str) -> Result<AlbedoArg, String> {
 pub struct Options {
     pub l_max: usize,
     pub mode: Mode,
+    /// Also bake the glossy transfer matrices of the same mode (one more pass).
+    pub glossy: bool,
     pub bounces: usize,
     pub rays: usize,
     /// One value (a (V, n) transfer), one per colour channel C (a (V, n, C) transfer), or
@@ -196,21 +199,24 @@ fn f64_bytes<const K: usize>(v: &[[f64; K]]) -> Vec<u8> {
     v.iter().flatten().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-const MAGIC: &[u8; 10] = b"YLMPRTCK1\n";
+const MAGIC: &[u8; 10] = b"YLMPRTCK2\n";
 
 /// A bake in progress: finished passes and the finished prefix of the current one.
 struct Checkpoint {
     key: String,
+    /// (V, row) each; the rows of a glossy pass are longer
     passes: Vec<Vec<f64>>,
-    /// (done, n) rows of the current pass
+    /// (done, row) rows of the current pass
     current: Vec<f64>,
 }
 
 impl Checkpoint {
+    /// MAGIC, then u64 words: key length, pass count P, current length, P pass lengths;
+    /// then the key and the f64 values.
     fn encode(&self) -> Vec<u8> {
         let mut b = Vec::with_capacity(64 + 8 * (self.passes.iter().map(Vec::len).sum::<usize>() + self.current.len()));
         b.extend_from_slice(MAGIC);
-        for x in [self.key.len(), self.passes.len(), self.passes.first().map_or(0, Vec::len), self.current.len()] {
+        for x in [self.key.len(), self.passes.len(), self.current.len()].into_iter().chain(self.passes.iter().map(Vec::len)) {
             b.extend_from_slice(&(x as u64).to_le_bytes());
         }
         b.extend_from_slice(self.key.as_bytes());
@@ -224,16 +230,27 @@ impl Checkpoint {
     fn decode(bytes: &[u8]) -> Option<Checkpoint> {
         let rest = bytes.strip_prefix(MAGIC)?;
         let word = |i: usize| -> Option<usize> { Some(u64::from_le_bytes(rest.get(8 * i..8 * i + 8)?.try_into().ok()?) as usize) };
-        let (klen, np, plen, clen) = (word(0)?, word(1)?, word(2)?, word(3)?);
-        let body = rest.get(32..)?;
-        let nvals = np.checked_mul(plen)?.checked_add(clen)?;
+        let (klen, np, clen) = (word(0)?, word(1)?, word(2)?);
+        if np > 1024 {
+            return None;
+        }
+        let lens: Vec<usize> = (0..np).map(|p| word(3 + p)).collect::<Option<_>>()?;
+        let body = rest.get(8 * (3 + np)..)?;
+        let nvals = lens.iter().try_fold(clen, |a, &l| a.checked_add(l))?;
         if body.len() != klen.checked_add(nvals.checked_mul(8)?)? {
             return None;
         }
         let key = String::from_utf8(body[..klen].to_vec()).ok()?;
         let vals: Vec<f64> = body[klen..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
-        let passes = (0..np).map(|p| vals[p * plen..(p + 1) * plen].to_vec()).collect();
-        Some(Checkpoint { key, passes, current: vals[np * plen..].to_vec() })
+        let mut at = 0;
+        let passes = lens
+            .iter()
+            .map(|&l| {
+                at += l;
+                vals[at - l..at].to_vec()
+            })
+            .collect();
+        Some(Checkpoint { key, passes, current: vals[at..].to_vec() })
     }
 }
 
@@ -282,13 +299,17 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let n_sh = (opts.l_max + 1) * (opts.l_max + 1);
     // values per vertex row: n coefficients × C channels
     let n = n_sh * channels;
-    let n_passes = match opts.mode {
+    let n_diffuse = match opts.mode {
         Mode::Interreflected => 1 + opts.bounces,
         _ => 1,
     };
-    // every pass is kept until the end (V, n each), plus the current one and the total:
-    // checked before anything is allocated
-    let bytes = (nv as u128) * (n as u128) * 8 * (n_passes as u128 + 2);
+    let n_passes = n_diffuse + usize::from(opts.glossy);
+    // values per vertex row of pass k: the glossy pass (the last) holds (n_sh, n) matrices
+    let row_of = |k: usize| if k == n_diffuse { n_sh * n } else { n };
+    // every pass is kept until the end (V, n each), plus the current one and the total (and
+    // the glossy pass with its diffuse sum): checked before anything is allocated
+    let glossy_vals = if opts.glossy { (n_sh as u128) * 2 + 1 } else { 0 };
+    let bytes = (nv as u128) * (n as u128) * 8 * (n_diffuse as u128 + 2 + glossy_vals);
     if bytes > 64 << 30 {
         return Err(format!("{nv} vertices × {n} values × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
     }
@@ -296,7 +317,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let plan = TransferPlan::new(&mesh, &topts).map_err(|e| e.to_string())?;
     let t_plan = t0.elapsed().as_secs_f64();
     let key = format!(
-        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {} offset {:e}",
+        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {} offset {:e} glossy {}",
         fingerprint(&[&f64_bytes(&mesh.positions), &mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>(), &f64_bytes(plan.normals())]),
         opts.l_max,
         opts.cs_phase,
@@ -304,7 +325,8 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         if opts.mode == Mode::Interreflected { opts.bounces } else { 0 },
         if opts.mode == Mode::Unshadowed { 0 } else { opts.rays },
         albedo.key(),
-        opts.offset
+        opts.offset,
+        opts.glossy
     );
     let ck_path = checkpoint_path(output);
     let mut ck = Checkpoint { key: key.clone(), passes: Vec::new(), current: Vec::new() };
@@ -321,7 +343,8 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                     old.key
                 ));
             }
-            if old.passes.len() >= n_passes || old.passes.iter().any(|p| p.len() != nv * n) || old.current.len() > nv * n || old.current.len() % n != 0 {
+            let k = old.passes.len();
+            if k >= n_passes || old.passes.iter().enumerate().any(|(j, p)| p.len() != nv * row_of(j)) || old.current.len() > nv * row_of(k) || old.current.len() % row_of(k) != 0 {
                 return Err(format!("{} does not fit this bake; remove it or pass --restart", ck_path.display()));
             }
             ck = old;
@@ -329,7 +352,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 "ylm: resuming from {}: {} of {n_passes} pass(es) done, {} of {nv} vertices of the next",
                 ck_path.display(),
                 ck.passes.len(),
-                ck.current.len() / n
+                ck.current.len() / row_of(ck.passes.len())
             );
         }
     }
@@ -352,11 +375,22 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let save_every = Duration::from_secs_f64(opts.checkpoint_every.max(0.0));
     let t_bake = Instant::now();
     let segment = (ylm_render::transfer::CHUNK * opts.threads.resolve() * 8).max(nv / 100).max(1);
+    // the diffuse total the glossy interreflected pass gathers, summed once it is needed
+    let mut diffuse_total: Option<Vec<f64>> = None;
     while ck.passes.len() < n_passes {
         let k = ck.passes.len();
+        let n = row_of(k);
         if let Some(b) = &bar {
-            b.set_message(format!("pass {}/{n_passes} {}", k + 1, if k == 0 { opts.mode.name() } else { "bounce" }));
+            let what = if k == n_diffuse { "glossy" } else if k == 0 { opts.mode.name() } else { "bounce" };
+            b.set_message(format!("pass {}/{n_passes} {what}", k + 1));
             b.set_position((k * nv + ck.current.len() / n) as u64);
+        }
+        if k == n_diffuse && opts.mode == Mode::Interreflected && diffuse_total.is_none() {
+            let mut t = ck.passes[0].clone();
+            for p in &ck.passes[1..n_diffuse] {
+                t.iter_mut().zip(p).for_each(|(t, b)| *t += b);
+            }
+            diffuse_total = Some(t);
         }
         while ck.current.len() < nv * n {
             let start = ck.current.len() / n;
@@ -378,6 +412,9 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 }
             };
             let pass = match (opts.mode, k) {
+                (Mode::Unshadowed, k) if k == n_diffuse => Pass::GlossyUnshadowed,
+                (Mode::Shadowed, k) if k == n_diffuse => Pass::GlossyShadowed,
+                (Mode::Interreflected, k) if k == n_diffuse => Pass::GlossyInterreflected { diffuse: diffuse_total.as_deref().expect("summed above") },
                 (Mode::Unshadowed, _) => Pass::Unshadowed,
                 (_, 0) => Pass::Shadowed,
                 _ => Pass::Bounce { previous: &ck.passes[k - 1] },
@@ -391,7 +428,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                         b.abandon();
                     }
                     write_atomic(&ck_path, &ck.encode())?;
-                    let done = ck.passes.len() * nv + ck.current.len() / n;
+                    let done = ck.passes.len() * nv + ck.current.len() / row_of(ck.passes.len());
                     return Err(format!(
                         "interrupted: {done} of {total} vertex passes saved in {}; run the same command again to resume. {} was not written",
                         ck_path.display(),
@@ -416,6 +453,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         b.finish_and_clear();
     }
     let t_bake = t_bake.elapsed().as_secs_f64();
+    let glossy = if opts.glossy { ck.passes.pop() } else { None };
     let mut transfer = ck.passes[0].clone();
     for p in &ck.passes[1..] {
         transfer.iter_mut().zip(p).for_each(|(t, b)| *t += b);
@@ -426,6 +464,10 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let e = |e: ylm_io::IoError| e.to_string();
     let (t_shape, a_shape) = if channels == 1 { (vec![nv, n_sh], vec![nv]) } else { (vec![nv, n_sh, channels], vec![nv, channels]) };
     npz.add("transfer", &t_shape, &transfer).map_err(e)?;
+    if let Some(g) = &glossy {
+        let g_shape = if channels == 1 { vec![nv, n_sh, n_sh] } else { vec![nv, n_sh, n_sh, channels] };
+        npz.add("glossy", &g_shape, g).map_err(e)?;
+    }
     npz.add("vertices", &[nv, 3], &mesh.positions.iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("normals", &[nv, 3], &plan.normals().iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("triangles", &[mesh.n_triangles(), 3], &tris).map_err(e)?;
@@ -438,12 +480,13 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     }
     let rays = if opts.mode == Mode::Unshadowed { 0 } else { nv * opts.rays * n_passes };
     println!(
-        "{nv} vertices, {} triangles, l_max = {} ({n_sh} coefficients{}), {} transfer{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
+        "{nv} vertices, {} triangles, l_max = {} ({n_sh} coefficients{}), {} transfer{}{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
         mesh.n_triangles(),
         opts.l_max,
         if channels > 1 { format!(" × {channels} channels") } else { String::new() },
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { format!(" ({} bounces)", opts.bounces) } else { String::new() },
+        if opts.glossy { " and glossy transfer matrices" } else { "" },
         if rays > 0 { format!(" ({:.2} M sample directions/s; those below the tangent plane, about half, cast no ray)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
     );
     println!("wrote {}", output.display());
@@ -473,5 +516,7 @@ fn conventions(opts: &Options, plan: &TransferPlan, albedo: &AlbedoRows) -> Map<
     // 1: transfer (V, n), the same for every light channel; C: (V, n, C), channel c of the
     // transfer for channel c of the light
     c.insert("channels".into(), json!(albedo.channels()));
+    // `glossy` (V, n, n[, C]) maps the light to the transferred incident radiance (no albedo)
+    c.insert("glossy".into(), json!(opts.glossy));
     c
 }

@@ -25,6 +25,10 @@ pub struct Transfer {
     pub channels: usize,
     /// (V, n) or (V, n, C)
     pub transfer: Vec<f64>,
+    /// `glossy` (V, n, n) or (V, n, n, C), when baked with `ylm prt --glossy`
+    pub glossy: Option<Vec<f64>>,
+    /// (V, 3): the normals the bake used (for the reflected view direction)
+    pub normals: Vec<[f64; 3]>,
     /// (V, 3)
     pub vertices: Vec<[f64; 3]>,
     /// (F, 3)
@@ -68,6 +72,21 @@ impl Transfer {
             return Err(format!("{}: vertices has shape {:?}; expected ({nv}, 3)", path.display(), v.shape));
         }
         let vertices = f64s(v, "vertices")?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let nr = at("normals")?;
+        if nr.shape != [nv, 3] {
+            return Err(format!("{}: normals has shape {:?}; expected ({nv}, 3)", path.display(), nr.shape));
+        }
+        let normals = f64s(nr, "normals")?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let glossy = match npz.get("glossy") {
+            None => None,
+            Some(g) => {
+                let want: Vec<usize> = if channels == 1 { vec![nv, n, n] } else { vec![nv, n, n, channels] };
+                if g.shape != want {
+                    return Err(format!("{}: glossy has shape {:?}; expected {want:?} for this transfer", path.display(), g.shape));
+                }
+                Some(f64s(g, "glossy")?)
+            }
+        };
         let tr = at("triangles")?;
         let triangles: Vec<[u32; 3]> = match &tr.data {
             NpyData::I64(ix) if tr.shape.len() == 2 && tr.shape[1] == 3 => {
@@ -83,7 +102,7 @@ impl Transfer {
         if up != "+Y" && up != "+Z" {
             return Err(format!("{}: conventions.up is {up:?}; expected \"+Y\" or \"+Z\"", path.display()));
         }
-        Ok(Transfer { l_max, n, channels, transfer, vertices, triangles, cs_phase, up })
+        Ok(Transfer { l_max, n, channels, transfer, glossy, normals, vertices, triangles, cs_phase, up })
     }
 }
 
@@ -177,6 +196,17 @@ pub struct Options {
     pub supersample: usize,
     pub exposure: Option<f64>,
     pub background: Background,
+    /// Specular reflectance $k_s$ of a glossy transfer (None: 0.5 when it has one).
+    pub specular: Option<f64>,
+    /// Phong exponent p of the normalised glossy lobe.
+    pub shininess: f64,
+}
+
+/// The glossy part of a view: $k_s$ and the normalised Phong lobe's factors $\hat g_l$.
+struct Gloss<'a> {
+    matrices: &'a [f64],
+    ks: f64,
+    lobe: Vec<f64>,
 }
 
 pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
@@ -265,6 +295,22 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         ));
     }
     let mut notes = Vec::new();
+    if !(opts.shininess.is_finite() && opts.shininess >= 0.0) {
+        return Err(format!("--shininess {}: expected a finite Phong exponent >= 0", opts.shininess));
+    }
+    let gloss = match (&t.glossy, opts.specular) {
+        (None, Some(ks)) if ks != 0.0 => {
+            return Err(format!("--specular {ks}: {} has no glossy transfer; bake it with ylm prt --glossy", opts.transfer.display()))
+        }
+        (Some(_), Some(ks)) if !(ks.is_finite() && ks >= 0.0) => return Err(format!("--specular {ks}: expected a finite reflectance >= 0")),
+        (Some(m), ks) if ks != Some(0.0) => {
+            let ks = ks.unwrap_or(0.5);
+            notes.push(format!("glossy transfer: specular {ks}, Phong exponent {} (--specular 0 for diffuse only)", opts.shininess));
+            let lobe = ylm_core::convolution::ZonalKernel::phong(opts.shininess, t.l_max, true).map_err(|e| e.to_string())?.a_hat().to_vec();
+            Some(Gloss { matrices: m, ks, lobe })
+        }
+        _ => None,
+    };
     let (mut light, mut c) = load_light(&opts.light, &t, &mut notes)?;
     if t.channels > 1 && c != t.channels {
         if c != 1 {
@@ -298,7 +344,16 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     for az in &views {
         let cam = Camera::orbit(bounds, up, *az, opts.elevation, opts.fov).map_err(|e| e.to_string())?;
         let tt = Instant::now();
-        let image: TransferImage = shading::trace_channels(&bvh, &t.triangles, &t.transfer, t.n, t.channels, &cam, &trace_opts).map_err(|e| e.to_string())?;
+        // A glossy surface seen from this eye: its view-dependent transfer added to the
+        // diffuse one, so every light rotation is still one dot product per pixel.
+        let view: std::borrow::Cow<[f64]> = match &gloss {
+            None => std::borrow::Cow::Borrowed(&t.transfer),
+            Some(g) => {
+                let v = shading::glossy_view_transfer(g.matrices, t.channels, &t.vertices, &t.normals, cam.eye, &g.lobe, t.cs_phase, Threads::All).map_err(|e| e.to_string())?;
+                std::borrow::Cow::Owned(t.transfer.iter().zip(&v).map(|(d, s)| d + g.ks * s).collect())
+            }
+        };
+        let image: TransferImage = shading::trace_channels(&bvh, &t.triangles, &view, t.n, t.channels, &cam, &trace_opts).map_err(|e| e.to_string())?;
         t_trace += tt.elapsed().as_secs_f64();
         for deg in &rotations {
             let ts = Instant::now();

@@ -23,6 +23,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mesh_read, m)?)?;
     m.add_function(wrap_pyfunction!(mesh_normals_into, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_into, m)?)?;
+    m.add_function(wrap_pyfunction!(glossy_view_transfer_into, m)?)?;
     m.add("MAX_SAMPLES", ylm_render::transfer::MAX_SAMPLES)?;
     Ok(())
 }
@@ -264,8 +265,11 @@ impl Bvh {
 /// (V, 3) f64 or None) into ``out`` (V, (l_max+1)^2) f64, or (V, (l_max+1)^2, C) for a
 /// (V, C) albedo (see ``ylm.prt.transfer``). ``albedo`` is a float, a (V,) or a (V, C)
 /// float64 array; ``mode`` is "unshadowed", "shadowed" or "interreflected".
+///
+/// With ``glossy``, the glossy transfer matrices instead, into ``out`` (V, n, n) or
+/// (V, n, n, C) (see ``ylm.prt.glossy_transfer``).
 #[pyfunction]
-#[pyo3(signature = (vertices, faces, normals, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, out, threads=None))]
+#[pyo3(signature = (vertices, faces, normals, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, out, threads=None, glossy=false))]
 #[allow(clippy::too_many_arguments)]
 fn transfer_into(
     py: Python<'_>,
@@ -281,6 +285,7 @@ fn transfer_into(
     offset: f64,
     out: &Bound<'_, PyAny>,
     threads: Option<usize>,
+    glossy: bool,
 ) -> PyResult<()> {
     let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
     let bad = |name: &str, msg: String| raise(py, "ArgumentError", format!("{name}: {msg}"));
@@ -315,9 +320,11 @@ fn transfer_into(
         }
     }
     let n = ylm_core::count(l_max);
-    let o = match channels {
-        Some(c) => output::<f64>(out, "out (transfer)", &[nv, n, c])?,
-        None => output::<f64>(out, "out (transfer)", &[nv, n])?,
+    let o = match (channels, glossy) {
+        (Some(c), false) => output::<f64>(out, "out (transfer)", &[nv, n, c])?,
+        (None, false) => output::<f64>(out, "out (transfer)", &[nv, n])?,
+        (Some(c), true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n, c])?,
+        (None, true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n])?,
     };
     let (rv, rf, rn) = (v.readonly(), f.readonly(), nrm.as_ref().map(|n| n.readonly()));
     let ra = per_vertex.as_ref().map(|a| a.readonly());
@@ -334,6 +341,10 @@ fn transfer_into(
         let opts = TransferOptions { l_max, cs_phase, n_samples, offset, albedo };
         let plan = TransferPlan::new(&mesh(sv, sf, sn)?, &opts)?;
         let ctl = BakeControl { threads: Threads::from_option(threads), ..Default::default() };
+        if glossy {
+            so.copy_from_slice(&plan.bake_glossy(kind, &ctl)?);
+            return Ok(());
+        }
         match kind {
             TransferKind::Unshadowed => plan.bake_range(Pass::Unshadowed, 0..nv, so, &ctl),
             TransferKind::Shadowed => plan.bake_range(Pass::Shadowed, 0..nv, so, &ctl),
@@ -342,5 +353,48 @@ fn transfer_into(
                 Ok(())
             }
         }
+    })
+}
+
+/// View-dependent transfer of glossy vertices seen from ``eye`` (see
+/// ``ylm.prt.glossy_view_transfer``): ``glossy`` (V, n, n) or (V, n, n, C) f64, ``vertices``
+/// and ``normals`` (V, 3) f64, ``lobe`` (l_max+1,) f64, into ``out`` (V, n) or (V, n, C).
+#[pyfunction]
+#[pyo3(signature = (glossy, vertices, normals, eye, lobe, cs_phase, out, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn glossy_view_transfer_into(
+    py: Python<'_>,
+    glossy: &Bound<'_, PyAny>,
+    vertices: &Bound<'_, PyAny>,
+    normals: &Bound<'_, PyAny>,
+    eye: [f64; 3],
+    lobe: &Bound<'_, PyAny>,
+    cs_phase: bool,
+    out: &Bound<'_, PyAny>,
+    threads: Option<usize>,
+) -> PyResult<()> {
+    let v = array::<f64>(vertices, "vertices", &[None, Some(3)])?;
+    let nv = v.shape()[0];
+    let nrm = array::<f64>(normals, "normals", &[Some(nv), Some(3)])?;
+    let lb = array::<f64>(lobe, "lobe", &[None])?;
+    let nl = lb.shape()[0];
+    let n = nl * nl;
+    let g = input::<f64>(glossy, "glossy")?;
+    let channels = match g.shape() {
+        [a, b, c] if *a == nv && *b == n && *c == n => None,
+        [a, b, c, k] if *a == nv && *b == n && *c == n => Some(*k),
+        s => return Err(raise(py, "ShapeError", format!("glossy: expected shape ({nv}, {n}, {n}) or ({nv}, {n}, {n}, C) for l_max = {}, got {s:?}", nl.saturating_sub(1)))),
+    };
+    let o = match channels {
+        Some(c) => output::<f64>(out, "out (view transfer)", &[nv, n, c])?,
+        None => output::<f64>(out, "out (view transfer)", &[nv, n])?,
+    };
+    let (rg, rv, rn, rl) = (g.readonly(), v.readonly(), nrm.readonly(), lb.readonly());
+    let mut ro = o.try_readwrite().map_err(|_| raise(py, "ShapeError", "out: the array is read-only or already borrowed".into()))?;
+    let (sg, sv, sn, sl, so) = (rg.as_slice()?, rv.as_slice()?, rn.as_slice()?, rl.as_slice()?, ro.as_slice_mut()?);
+    render(py, || {
+        let r = ylm_render::shading::glossy_view_transfer(sg, channels.unwrap_or(1), &points(sv), &points(sn), eye, sl, cs_phase, Threads::from_option(threads))?;
+        so.copy_from_slice(&r);
+        Ok(())
     })
 }

@@ -3,9 +3,9 @@
 //! | Module | What |
 //! |--------|------|
 //! | [`bvh`] | binned-SAH BVH over triangles, any-hit and closest-hit rays (`f64`) |
-//! | [`transfer`] | per-vertex diffuse transfer: unshadowed (closed form), shadowed, interreflected |
+//! | [`transfer`] | per-vertex diffuse transfer vectors and glossy transfer matrices: unshadowed (closed form), shadowed, interreflected |
 //! | [`camera`] | pinhole camera, primary rays |
-//! | [`shading`] | per-pixel transfer images traced once, shaded under any light as dot products |
+//! | [`shading`] | per-pixel transfer images traced once, shaded under any light as dot products; glossy transfer turned into a view's transfer vectors |
 //! | [`scene`] | procedural meshes (plane, sphere, torus, box) and the demo scene |
 //!
 //! Meshes come from [`ylm_io::mesh`]; spherical-harmonic maths (evaluation, the clamped

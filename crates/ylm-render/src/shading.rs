@@ -387,3 +387,104 @@ pub fn shade_vertices_channels(transfer: &[f64], n: usize, light: &[f64], channe
     }
     Ok(out)
 }
+
+/// The view-dependent transfer vectors of glossy vertices seen from `eye` (Sloan et al.
+/// 2002, §6): the exit radiance towards the eye is $B_{v,c} = \sum_j g_{v,j,c} L_{j,c}$ with
+///
+/// $$g_{v,j,c} = \sum_i \hat g_{l(i)}\,y_i(\mathbf r_v)\,M_{v,i,j,c},\qquad
+/// \mathbf r_v = 2(\mathbf n_v\cdot\mathbf e_v)\,\mathbf n_v - \mathbf e_v,$$
+///
+/// where $M_v$ is the vertex's glossy transfer matrix (`crate::transfer`, "Glossy transfer
+/// matrices"), $\mathbf e_v$ the unit vector from the vertex to the eye, $\mathbf r_v$ its
+/// mirror image about the normal, and $\hat g_l$ the Funk–Hecke factors of a lobe
+/// symmetric about $\mathbf r_v$ (`ylm_core::convolution::ZonalKernel::a_hat`; for the
+/// normalised Phong lobe $\frac{p+1}{2\pi}\max(\omega\cdot\mathbf r, 0)^p$,
+/// `ZonalKernel::phong(p, l_max, true)`): $B_v = \int L'_v(\omega)\,G(\omega\cdot\mathbf r_v)\,d\omega$
+/// for the band-limited transferred radiance $L'_v = M_v L$. The specular reflectance
+/// multiplies the result. A fixed view makes glossy shading a dot product again, so the
+/// vectors trace into a [`TransferImage`] like diffuse transfer, and every light rotation
+/// of that view costs one [`shade`]. Vertices with a zero normal, or at the eye, get zero.
+///
+/// # Shapes
+/// `glossy`: (V, n, n) `f64`, or (V, n, n, C) for C = `channels` > 1; `positions`,
+/// `normals`: (V, 3) (normalised here; zero for none); `lobe`: (l_max + 1,), $n = (l_{max}+1)^2$. Returns (V, n) or (V, n, C).
+///
+/// # Errors
+/// [`RenderError::InvalidArgument`] for C outside 1..=4, an empty `lobe` or a non-finite
+/// eye; [`RenderError::ShapeMismatch`] for `normals` or `glossy` of the wrong length.
+#[allow(clippy::too_many_arguments)]
+pub fn glossy_view_transfer(
+    glossy: &[f64],
+    channels: usize,
+    positions: &[[f64; 3]],
+    normals: &[[f64; 3]],
+    eye: [f64; 3],
+    lobe: &[f64],
+    cs_phase: bool,
+    threads: Threads,
+) -> Result<Vec<f64>, RenderError> {
+    let bad = |name: &'static str, message: String| RenderError::InvalidArgument { name, message };
+    if !(1..=crate::transfer::MAX_CHANNELS).contains(&channels) {
+        return Err(bad("channels", format!("{channels}; expected 1..={}", crate::transfer::MAX_CHANNELS)));
+    }
+    if lobe.is_empty() {
+        return Err(bad("lobe", "no degrees; expected the lobe's factors for l = 0..=l_max".into()));
+    }
+    if !eye.iter().all(|e| e.is_finite()) {
+        return Err(bad("eye", format!("{eye:?}; expected a finite point")));
+    }
+    let nv = positions.len();
+    if normals.len() != nv {
+        return Err(RenderError::ShapeMismatch { what: "normals (V, 3)".into(), expected: nv, got: normals.len() });
+    }
+    let l_max = lobe.len() - 1;
+    let n = (l_max + 1) * (l_max + 1);
+    let row = n * channels;
+    let tail = if channels == 1 { format!("{n}, {n}") } else { format!("{n}, {n}, {channels}") };
+    if glossy.len() != nv * n * row {
+        return Err(RenderError::ShapeMismatch { what: format!("glossy ({nv}, {tail})"), expected: nv * n * row, got: glossy.len() });
+    }
+    let eval = ShEval::<f64>::new(l_max, cs_phase, false)?;
+    let mut out = vec![0.0; nv * row];
+    let chunk = crate::transfer::CHUNK;
+    let work = |(k, rows): (usize, &mut [f64])| -> Result<(), RenderError> {
+        let first = k * chunk;
+        let count = rows.len() / row;
+        let mut xyz = vec![0.0; 3 * count];
+        let mut live = vec![false; count];
+        for v in 0..count {
+            let (p, nrm) = (positions[first + v], normals[first + v]);
+            let e = [eye[0] - p[0], eye[1] - p[1], eye[2] - p[2]];
+            let (le, ln) = ((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt(), (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt());
+            let r = if le > 0.0 && ln > 0.0 {
+                let nrm = nrm.map(|c| c / ln);
+                let e = e.map(|c| c / le);
+                let d = 2.0 * (nrm[0] * e[0] + nrm[1] * e[1] + nrm[2] * e[2]);
+                [d * nrm[0] - e[0], d * nrm[1] - e[1], d * nrm[2] - e[2]]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            live[v] = le > 0.0 && ln > 0.0 && r.iter().all(|c| c.is_finite());
+            xyz[3 * v..3 * v + 3].copy_from_slice(if live[v] { &r } else { &[0.0, 0.0, 1.0] });
+        }
+        let mut y = vec![0.0; count * n];
+        eval.eval_xyz_into(&xyz, &mut y, None, Threads::Count(1))?;
+        for (v, o) in rows.chunks_exact_mut(row).enumerate() {
+            if !live[v] {
+                continue;
+            }
+            let m = &glossy[(first + v) * n * row..(first + v + 1) * n * row];
+            for l in 0..=l_max {
+                for i in l * l..(l + 1) * (l + 1) {
+                    let a = lobe[l] * y[v * n + i];
+                    o.iter_mut().zip(&m[i * row..(i + 1) * row]).for_each(|(o, m)| *o += a * m);
+                }
+            }
+        }
+        Ok(())
+    };
+    if nv > 0 {
+        ylm_core::parallel::install(threads, || out.par_chunks_mut(chunk * row).enumerate().try_for_each(work))?;
+    }
+    Ok(out)
+}

@@ -28,6 +28,32 @@
 //!   that hits a back face is occluded but contributes nothing. Total:
 //!   $T = T^S + \sum_{b=1}^{N_b} T^b$.
 //!
+//! # Glossy transfer matrices (\[1\] §6)
+//!
+//! A glossy surface reflects the light arriving at it, not just its irradiance, so a vector
+//! per vertex is not enough: the **transferred incident radiance** $L'_p(\omega)$, the light
+//! that reaches $p$ after shadowing and interreflection, has coefficients $L'_p = M_p L$
+//! with a matrix $M_p$ (n, n) per vertex. With $H'_p(\omega) = [\mathbf n_p\cdot\omega > 0]$
+//! (light from below the tangent plane does not arrive):
+//!
+//! - **unshadowed**: $M^{U}_{p,ij} = \int_{S^2} H'_p\,y_i\,y_j\,d\omega$, by a quadrature
+//!   of the hemisphere that is exact for these products (Gauss–Legendre in $\cos\theta$
+//!   with $l_{max}+1$ nodes, $2l_{max}+1$ azimuths), no rays. $M^U(\mathbf n) +
+//!   M^U(-\mathbf n) = I$ by orthonormality.
+//! - **shadowed**: $M^{S}_{p,ij} = \frac{4\pi}{N}\sum_s V_p(\omega_s)\,H'_p(\omega_s)\,y_i(\omega_s)\,y_j(\omega_s)$;
+//!   symmetric, like $M^U$.
+//! - **interreflected**: $M^{S} + M^{B}$, with $M^{B}_{p,ij} = \frac{4\pi}{N}\sum_s
+//!   (1 - V_p(\omega_s))\,H'_p(\omega_s)\,y_i(\omega_s)\,T_{q_s,j}$: the other surfaces
+//!   are diffuse, and the light leaving the front of the hit point $q_s$ towards $p$ is
+//!   its diffuse exit radiance $T_{q_s}\cdot L$, with $T$ the diffuse transfer (usually the
+//!   interreflected total). Not symmetric.
+//!
+//! Matrices hold no albedo (the specular reflectance scales them when shading); with
+//! C > 1 channels the rows are (n, n, C): channel $c$ of $M^B$ gathers channel $c$ of $T$,
+//! and $M^U$, $M^S$ repeat in every channel. The exit radiance towards a viewer, for a lobe
+//! symmetric about the reflected view direction, is the convolution of $L'_p$ with the lobe
+//! evaluated there ([`crate::shading::glossy_view_transfer`]).
+//!
 //! # Sampling
 //!
 //! The directions $\omega_s$, $s = 0..N$, are Fibonacci points ([`ylm_core::grid::fibonacci`]):
@@ -184,6 +210,26 @@ pub enum Pass<'a> {
         /// The previous pass (the shadowed transfer for the first bounce, not the total).
         previous: &'a [f64],
     },
+    /// The glossy transfer matrix $M^U$ (exact quadrature, no rays); rows (n, n), or
+    /// (n, n, C) for C > 1 channels (see the module docs, "Glossy transfer matrices").
+    GlossyUnshadowed,
+    /// The glossy transfer matrix $M^S$ (visibility, sampled).
+    GlossyShadowed,
+    /// The glossy transfer matrix $M^S + M^B$: the direct light plus the diffuse exit
+    /// radiance of the surfaces the rays hit.
+    GlossyInterreflected {
+        /// The complete diffuse transfer of those surfaces (usually the interreflected
+        /// total, [`TransferPlan::bake`]), (V, n) or (V, n, C).
+        diffuse: &'a [f64],
+    },
+}
+
+impl Pass<'_> {
+    /// Whether the pass computes glossy transfer matrices (rows of n·n·C values) rather
+    /// than transfer vectors (rows of n·C).
+    pub fn is_glossy(&self) -> bool {
+        matches!(self, Pass::GlossyUnshadowed | Pass::GlossyShadowed | Pass::GlossyInterreflected { .. })
+    }
 }
 
 /// How a bake runs: threads, progress reports, cancellation.
@@ -235,6 +281,9 @@ pub struct TransferPlan {
     packets: Vec<u32>,
     /// (N, n): $y_i(\omega_s)$
     sh: Vec<f64>,
+    /// (K, 3) and (K,): a quadrature of the upper hemisphere about +z, exact for the
+    /// products $y_i y_j$ (the glossy unshadowed pass turns it to each normal).
+    hemisphere: (Vec<[f64; 3]>, Vec<f64>),
     /// SH evaluation plan for the normals (unshadowed pass).
     eval: ShEval<f64>,
     /// Absolute ray offset $\epsilon$.
@@ -333,6 +382,7 @@ impl TransferPlan {
         let packets = crate::bvh::coherent_order(&samples);
         let a_hat = ylm_core::convolution::ZonalKernel::clamped_cosine(opts.l_max).a_hat().to_vec();
         Ok(TransferPlan {
+            hemisphere: hemisphere_quadrature(opts.l_max),
             bvh: Bvh::new(&mesh.positions, &mesh.triangles)?,
             positions: mesh.positions.clone(),
             triangles: mesh.triangles.clone(),
@@ -371,6 +421,21 @@ impl TransferPlan {
         self.n() * self.channels
     }
 
+    /// Values per vertex row of a glossy pass, n·n·C.
+    pub fn glossy_row_len(&self) -> usize {
+        self.n() * self.row_len()
+    }
+
+    /// The row length of `pass`: [`Self::glossy_row_len`] for a glossy pass, else
+    /// [`Self::row_len`].
+    pub fn pass_row_len(&self, pass: &Pass<'_>) -> usize {
+        if pass.is_glossy() {
+            self.glossy_row_len()
+        } else {
+            self.row_len()
+        }
+    }
+
     /// The largest degree.
     pub fn l_max(&self) -> usize {
         self.l_max
@@ -405,8 +470,11 @@ impl TransferPlan {
     ///
     /// # Shapes
     /// `out`: (range.len(), n) `f64` row-major, index $i = l(l+1)+m$ last, or
-    /// (range.len(), n, C) with C = [`Self::channels`] > 1; for [`Pass::Bounce`],
-    /// `previous`: (V, n) or (V, n, C).
+    /// (range.len(), n, C) with C = [`Self::channels`] > 1; for a glossy pass
+    /// (range.len(), n, n) or (range.len(), n, n, C), rows $i$ of the matrix (the
+    /// transferred radiance's coefficient) before columns $j$ (the light's). For
+    /// [`Pass::Bounce`], `previous`, and for [`Pass::GlossyInterreflected`], `diffuse`:
+    /// (V, n) or (V, n, C).
     ///
     /// # Errors
     /// [`RenderError::InvalidArgument`] for a range outside `0..V`;
@@ -455,6 +523,37 @@ impl TransferPlan {
         Ok(passes)
     }
 
+    /// The glossy transfer matrices (V, n, n), or (V, n, n, C) for C > 1 channels, of one
+    /// kind: $M^U$, $M^S$, or $M^S + M^B$ gathered from the diffuse interreflected transfer
+    /// with `bounces` bounces ([`Self::bake`], baked first).
+    ///
+    /// # Errors
+    /// [`RenderError::Cancelled`].
+    pub fn bake_glossy(&self, kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<f64>, RenderError> {
+        let nv = self.n_vertices();
+        let mut out = vec![0.0; nv * self.glossy_row_len()];
+        match kind {
+            TransferKind::Unshadowed => self.run_pass(Pass::GlossyUnshadowed, 0..nv, &mut out, ctl, 0, nv)?,
+            TransferKind::Shadowed => self.run_pass(Pass::GlossyShadowed, 0..nv, &mut out, ctl, 0, nv)?,
+            TransferKind::Interreflected { bounces } => {
+                let total = nv * (bounces + 2);
+                let mut passes: Vec<Vec<f64>> = Vec::with_capacity(bounces + 1);
+                for k in 0..=bounces {
+                    let mut p = vec![0.0; nv * self.row_len()];
+                    let pass = if k == 0 { Pass::Shadowed } else { Pass::Bounce { previous: &passes[k - 1] } };
+                    self.run_pass(pass, 0..nv, &mut p, ctl, k * nv, total)?;
+                    passes.push(p);
+                }
+                let mut diffuse = passes.swap_remove(0);
+                for p in &passes {
+                    diffuse.iter_mut().zip(p).for_each(|(t, b)| *t += b);
+                }
+                self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
+            }
+        }
+        Ok(out)
+    }
+
     fn run_pass(
         &self,
         pass: Pass<'_>,
@@ -464,7 +563,7 @@ impl TransferPlan {
         done_before: usize,
         total: usize,
     ) -> Result<(), RenderError> {
-        let (nv, n) = (self.n_vertices(), self.row_len());
+        let (nv, n) = (self.n_vertices(), self.pass_row_len(&pass));
         if range.start > range.end || range.end > nv {
             return Err(RenderError::InvalidArgument {
                 name: "range",
@@ -472,11 +571,17 @@ impl TransferPlan {
             });
         }
         if out.len() != range.len() * n {
-            return Err(RenderError::ShapeMismatch { what: format!("out ({}, {})", range.len(), self.shape_tail()), expected: range.len() * n, got: out.len() });
+            let tail = if pass.is_glossy() { format!("{}, {}", self.n(), self.shape_tail()) } else { self.shape_tail() };
+            return Err(RenderError::ShapeMismatch { what: format!("out ({}, {tail})", range.len()), expected: range.len() * n, got: out.len() });
         }
-        if let Pass::Bounce { previous } = pass {
-            if previous.len() != nv * n {
-                return Err(RenderError::ShapeMismatch { what: format!("previous pass ({nv}, {})", self.shape_tail()), expected: nv * n, got: previous.len() });
+        let (what, pass_in) = match pass {
+            Pass::Bounce { previous } => ("previous pass", Some(previous)),
+            Pass::GlossyInterreflected { diffuse } => ("diffuse transfer", Some(diffuse)),
+            _ => ("", None),
+        };
+        if let Some(p) = pass_in {
+            if p.len() != nv * self.row_len() {
+                return Err(RenderError::ShapeMismatch { what: format!("{what} ({nv}, {})", self.shape_tail()), expected: nv * self.row_len(), got: p.len() });
             }
         }
         let done = AtomicUsize::new(0);
@@ -495,6 +600,9 @@ impl TransferPlan {
                         }
                         match pass {
                             Pass::Bounce { previous } => self.bounce_row(first + k, previous, row),
+                            Pass::GlossyUnshadowed => self.glossy_unshadowed_row(first + k, row)?,
+                            Pass::GlossyShadowed => self.glossy_shadowed_row(first + k, row),
+                            Pass::GlossyInterreflected { diffuse } => self.glossy_interreflected_row(first + k, diffuse, row),
                             _ => self.shadowed_row(first + k, row),
                         }
                     }
@@ -572,13 +680,9 @@ impl TransferPlan {
         Some(([0, 1, 2].map(|c| p[c] + self.epsilon * nrm[c]), nrm))
     }
 
-    /// $T^S$ of vertex `v` into `row` (n,) or (n, C).
-    fn shadowed_row(&self, v: usize, row: &mut [f64]) {
-        row.fill(0.0);
-        let Some((o, nrm)) = self.origin(v) else { return };
-        let n = self.n();
-        // Visibility first, cast as packets of nearby directions (the same answers as one
-        // ray at a time); then the sum in sample order.
+    /// Whether each sample direction is above the tangent plane and unoccluded from `o`,
+    /// (N,): cast as packets of nearby directions (the same answers as one ray at a time).
+    fn visibility(&self, o: [f64; 3], nrm: [f64; 3]) -> Vec<bool> {
         let mut visible = vec![false; self.samples.len()];
         for chunk in self.packets.chunks(PACKET) {
             let mut dirs = [[0.0; 3]; PACKET];
@@ -592,6 +696,16 @@ impl TransferPlan {
                 visible[s as usize] = (active & !occluded) >> k & 1 == 1;
             }
         }
+        visible
+    }
+
+    /// $T^S$ of vertex `v` into `row` (n,) or (n, C).
+    fn shadowed_row(&self, v: usize, row: &mut [f64]) {
+        row.fill(0.0);
+        let Some((o, nrm)) = self.origin(v) else { return };
+        let n = self.n();
+        // Visibility first, then the sum in sample order.
+        let visible = self.visibility(o, nrm);
         for (s, w) in self.samples.iter().enumerate() {
             let h = dot(nrm, *w);
             if h <= 0.0 || !visible[s] {
@@ -616,16 +730,8 @@ impl TransferPlan {
             if h <= 0.0 {
                 continue;
             }
-            let Some(hit) = self.bvh.intersect(o, *w, f64::INFINITY) else { continue };
-            let t = self.triangles[hit.triangle as usize];
-            let [a, b, c] = t.map(|i| self.positions[i as usize]);
-            let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-            let g = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
-            if dot(g, *w) >= 0.0 {
-                continue; // back face: occluded, no light
-            }
-            let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
+            // a miss or a back face (occluded, no light) gathers nothing
+            let Cast::Front(t, bary) = self.cast(o, *w) else { continue };
             for k in 0..3 {
                 let wk = h * bary[k];
                 let q = &previous[t[k] as usize * n..(t[k] as usize + 1) * n];
@@ -634,4 +740,155 @@ impl TransferPlan {
         }
         self.scale_row(v, row);
     }
+
+    /// The closest hit of the ray from `o` along `w`: a miss, the front of a triangle
+    /// (its vertices and the barycentrics of the hit) or a back face.
+    #[inline]
+    fn cast(&self, o: [f64; 3], w: [f64; 3]) -> Cast {
+        let Some(hit) = self.bvh.intersect(o, w, f64::INFINITY) else { return Cast::Miss };
+        let t = self.triangles[hit.triangle as usize];
+        let [a, b, c] = t.map(|i| self.positions[i as usize]);
+        let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        let g = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+        if dot(g, w) >= 0.0 {
+            Cast::Back
+        } else {
+            Cast::Front(t, [1.0 - hit.u - hit.v, hit.u, hit.v])
+        }
+    }
+
+    /// $M^U$ of vertex `v` into `row` (n, n) or (n, n, C): the hemisphere quadrature turned
+    /// to the normal (any tangent frame: the hemisphere is symmetric about its axis and the
+    /// quadrature exact).
+    fn glossy_unshadowed_row(&self, v: usize, row: &mut [f64]) -> Result<(), RenderError> {
+        row.fill(0.0);
+        let nrm = self.normals[v];
+        if dot(nrm, nrm) == 0.0 {
+            return Ok(());
+        }
+        let (t, b) = tangent_frame(nrm);
+        let (nodes, weights) = &self.hemisphere;
+        let xyz: Vec<f64> = nodes.iter().flat_map(|p| [0, 1, 2].map(|c| p[0] * t[c] + p[1] * b[c] + p[2] * nrm[c])).collect();
+        let n = self.n();
+        let mut y = vec![0.0; nodes.len() * n];
+        self.eval.eval_xyz_into(&xyz, &mut y, None, Threads::Count(1))?;
+        for (yk, &wk) in y.chunks_exact(n).zip(weights) {
+            add_outer_upper(&mut row[..n * n], yk, wk);
+        }
+        mirror_upper(&mut row[..n * n], n);
+        spread_channels(row, self.channels);
+        Ok(())
+    }
+
+    /// $M^S$ of vertex `v` into `row` (n, n) or (n, n, C).
+    fn glossy_shadowed_row(&self, v: usize, row: &mut [f64]) {
+        row.fill(0.0);
+        let Some((o, nrm)) = self.origin(v) else { return };
+        let n = self.n();
+        let w = 4.0 * PI / self.samples.len() as f64;
+        let visible = self.visibility(o, nrm);
+        for s in (0..self.samples.len()).filter(|&s| visible[s]) {
+            add_outer_upper(&mut row[..n * n], &self.sh[s * n..(s + 1) * n], w);
+        }
+        mirror_upper(&mut row[..n * n], n);
+        spread_channels(row, self.channels);
+    }
+
+    /// $M^S + M^B$ of vertex `v` from the diffuse transfer `diffuse` (V, n·C) into `row`
+    /// (n, n) or (n, n, C). The unoccluded samples are those of [`Self::glossy_shadowed_row`]
+    /// (a closest-hit miss is an any-hit miss), summed in the same order, so with a zero
+    /// `diffuse` the two rows are equal bit for bit.
+    fn glossy_interreflected_row(&self, v: usize, diffuse: &[f64], row: &mut [f64]) {
+        row.fill(0.0);
+        let Some((o, nrm)) = self.origin(v) else { return };
+        let (n, nc) = (self.n(), self.row_len());
+        let w = 4.0 * PI / self.samples.len() as f64;
+        // (n, n·C): the bounce part, y_i(ω_s) times the hit point's diffuse row
+        let mut bounce = vec![0.0; n * nc];
+        let mut tq = vec![0.0; nc];
+        for (s, dir) in self.samples.iter().enumerate() {
+            if dot(nrm, *dir) <= 0.0 {
+                continue;
+            }
+            let y = &self.sh[s * n..(s + 1) * n];
+            match self.cast(o, *dir) {
+                Cast::Miss => add_outer_upper(&mut row[..n * n], y, w),
+                Cast::Back => {}
+                Cast::Front(t, bary) => {
+                    tq.fill(0.0);
+                    for k in 0..3 {
+                        let q = &diffuse[t[k] as usize * nc..(t[k] as usize + 1) * nc];
+                        tq.iter_mut().zip(q).for_each(|(a, q)| *a += bary[k] * q);
+                    }
+                    for (i, yi) in y.iter().enumerate() {
+                        let wy = w * yi;
+                        bounce[i * nc..(i + 1) * nc].iter_mut().zip(&tq).for_each(|(b, q)| *b += wy * q);
+                    }
+                }
+            }
+        }
+        mirror_upper(&mut row[..n * n], n);
+        spread_channels(row, self.channels);
+        row.iter_mut().zip(&bounce).for_each(|(r, b)| *r += b);
+    }
+}
+
+/// The closest hit of a ray, for the gathering passes.
+enum Cast {
+    Miss,
+    /// The triangle's vertex indices and the hit's barycentrics.
+    Front([u32; 3], [f64; 3]),
+    Back,
+}
+
+/// `m[i, j] += w y_i y_j` for `j >= i`; `m`: (n, n), `y`: (n,).
+#[inline]
+fn add_outer_upper(m: &mut [f64], y: &[f64], w: f64) {
+    let n = y.len();
+    for i in 0..n {
+        let wy = w * y[i];
+        m[i * n + i..(i + 1) * n].iter_mut().zip(&y[i..]).for_each(|(m, y)| *m += wy * y);
+    }
+}
+
+/// Copy the upper triangle of `m` (n, n) to the lower.
+fn mirror_upper(m: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in 0..i {
+            m[i * n + j] = m[j * n + i];
+        }
+    }
+}
+
+/// Unit tangent `t` and bitangent `b` with (t, b, n) right-handed orthonormal (Duff et al.,
+/// "Building an orthonormal basis, revisited", JCGT 2017).
+fn tangent_frame(n: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let s = 1.0f64.copysign(n[2]);
+    let a = -1.0 / (s + n[2]);
+    let b = n[0] * n[1] * a;
+    ([1.0 + s * n[0] * n[0] * a, s * b, -s * n[0]], [b, s + n[1] * n[1] * a, -n[1]])
+}
+
+/// A quadrature of the hemisphere $z > 0$ exact for $y_i y_j$, $l, l' \le l_{max}$:
+/// Gauss–Legendre in $z \in (0, 1)$ with $l_{max} + 1$ nodes (after the $\varphi$ integral
+/// the integrand is a polynomial of degree $\le 2 l_{max}$ in $z$) times $2 l_{max} + 1$
+/// equally spaced azimuths (exact for trigonometric degree $\le 2 l_{max}$). Nodes (K, 3),
+/// weights (K,), summing to $2\pi$.
+fn hemisphere_quadrature(l_max: usize) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let (x, wx) = ylm_core::quadrature::gauss_legendre(l_max + 1);
+    let n_phi = 2 * l_max + 1;
+    let dphi = 2.0 * PI / n_phi as f64;
+    let mut nodes = Vec::with_capacity(x.len() * n_phi);
+    let mut weights = Vec::with_capacity(x.len() * n_phi);
+    for (&xk, &wk) in x.iter().zip(&wx) {
+        let z = 0.5 * (xk + 1.0);
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        for j in 0..n_phi {
+            let phi = j as f64 * dphi;
+            nodes.push([r * phi.cos(), r * phi.sin(), z]);
+            weights.push(0.5 * wk * dphi);
+        }
+    }
+    (nodes, weights)
 }

@@ -382,3 +382,68 @@ fn albedo_mesh_bakes_the_material_colours_and_the_walls_bleed_onto_the_floor() {
     assert!(!d.join("x.npz").exists());
     std::fs::remove_dir_all(d).unwrap();
 }
+
+#[test]
+fn glossy_matrices_bake_resume_and_render_on_top_of_the_diffuse_transfer() {
+    let d = dir("glossy");
+    let mesh = d.join("scene.obj");
+    write(&mesh, &scene_obj(24, true));
+    let args = ["prt", "--mode", "interreflected", "--bounces", "1", "--rays", "64", "--l-max", "2", "--albedo", "0.5", "--up", "z", "--no-progress", "--checkpoint-every", "-1"];
+    let diffuse_only = d.join("diffuse.npz");
+    run_ok(ylm().args(args).args(["--threads", "1", "-o"]).arg(&diffuse_only).arg(&mesh));
+    let reference = d.join("reference.npz");
+    let o = run_ok(ylm().args(args).args(["--glossy", "--threads", "1", "-o"]).arg(&reference).arg(&mesh));
+    assert!(o.contains("glossy transfer matrices"), "{o}");
+    // interrupted inside the glossy pass (the third: 633 vertices per pass), then resumed
+    let out = d.join("t.npz");
+    let e = run_err(ylm().args(args).args(["--glossy", "--threads", "2", "--interrupt-after", "1400", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("interrupted"), "{e}");
+    assert!(!out.exists());
+    // a checkpoint without --glossy is another bake
+    let e = run_err(ylm().args(args).args(["-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("another bake"), "{e}");
+    run_ok(ylm().args(args).args(["--glossy", "--threads", "2", "-o"]).arg(&out).arg(&mesh));
+    let (a, b, c) = (ylm_io::npz::read(&out).unwrap(), ylm_io::npz::read(&reference).unwrap(), ylm_io::npz::read(&diffuse_only).unwrap());
+    assert_eq!(f64s(a.get("glossy").unwrap()), f64s(b.get("glossy").unwrap()), "resumed glossy bits");
+    assert_eq!(f64s(b.get("transfer").unwrap()), f64s(c.get("transfer").unwrap()), "--glossy leaves the diffuse transfer as it is");
+    assert!(c.get("glossy").is_none());
+    let g = b.get("glossy").unwrap();
+    assert_eq!(g.shape, [633, 9, 9]);
+    let NpyData::Str(conv) = &b.get("conventions").unwrap().data else { panic!() };
+    assert!(conv[0].contains("\"glossy\":true"), "{}", conv[0]);
+    // a far corner of the ground sees the open sky and the cube's walls: its matrix is
+    // M^S + M^B, with M^S_00 = (1/(4π)) · (4π/N) · (unoccluded samples above it) ≤ 1/2
+    let m = f64s(g);
+    let m00 = m[0];
+    assert!(m00 > 0.3 && m00 <= 0.5 + 1e-12, "M_00 at the corner = {m00}");
+
+    // rendering: --specular 0 is the diffuse image; the glossy part adds what a normalised
+    // lobe over light of radiance ≤ 1 can (≤ k_s, with a little SH ringing)
+    let light = d.join("light.json");
+    let l00 = (4.0 * PI).sqrt();
+    write(&light, &format!("{{\"l_max\": 0, \"coefficients\": [[{l00}]], \"conventions\": {{\"cs_phase\": true, \"up\": \"+Z\", \"quantity\": \"radiance\"}}}}"));
+    let render = |t: &Path, extra: &[&str], name: &str| -> Vec<f32> {
+        let img = d.join(name);
+        run_ok(ylm().args(["render", "--size", "40x30", "--supersample", "1", "--background", "black", "--elevation", "35"]).args(extra).arg("--transfer").arg(t).arg("--light").arg(&light).arg("-o").arg(&img).arg(&mesh));
+        ylm_io::pfm::read(&img).unwrap().data
+    };
+    let plain = render(&diffuse_only, &[], "plain.pfm");
+    assert_eq!(render(&reference, &["--specular", "0"], "off.pfm"), plain);
+    let shiny = render(&reference, &["--specular", "0.4", "--shininess", "4"], "shiny.pfm");
+    let lit: Vec<(f32, f32)> = plain.iter().zip(&shiny).filter(|(p, _)| **p > 0.0).map(|(p, s)| (*p, *s)).collect();
+    assert!(lit.len() > 300, "{} lit pixels", lit.len());
+    // Unoccluded, the l = 0 light gives B = 1/2 + (3/4) ĝ_1 (n·e) with ĝ_1 = 5/6 for p = 4
+    // (the closed form of the render crate's test): at most 1.125 (band-limited ringing
+    // above 1), at least 1/2; shadows and the dimmer walls (radiance ≤ 1/2) only lower it.
+    for (p, s) in &lit {
+        assert!(s - p > -0.01 && s - p < 0.4 * 1.125 + 1e-5, "diffuse {p}, with gloss {s}");
+    }
+    let mean = lit.iter().map(|(p, s)| s - p).sum::<f32>() / lit.len() as f32;
+    assert!(mean > 0.4 * 0.4 && mean < 0.4 * 1.125, "mean glossy part {mean}");
+    let e = run_err(ylm().args(["render", "--specular", "0.4", "--transfer"]).arg(&diffuse_only).arg("--light").arg(&light).arg("-o").arg(d.join("x.png")).arg(&mesh));
+    assert!(e.contains("--glossy"), "{e}");
+    let e = run_err(ylm().args(["render", "--shininess", "-3", "--transfer"]).arg(&reference).arg("--light").arg(&light).arg("-o").arg(d.join("x.png")).arg(&mesh));
+    assert!(e.contains("--shininess"), "{e}");
+    assert!(!d.join("x.png").exists());
+    std::fs::remove_dir_all(d).unwrap();
+}

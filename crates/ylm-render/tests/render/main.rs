@@ -4,6 +4,7 @@
 //! the camera and the procedural scenes; rendered images against analytic reference images.
 
 mod bvh;
+mod glossy;
 mod common;
 mod reference;
 mod shading;
