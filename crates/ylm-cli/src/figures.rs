@@ -389,12 +389,30 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
     let cam = Camera::look_at(eye, target, [0.0, 0.0, 1.0], 40.0).map_err(e)?;
     let topts = TraceOptions { width: w, height: h, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::All };
+    // glossy: shadowed transfer matrices at l_max 4 (one channel: shadowing has no colour),
+    // turned into this camera's transfer vectors and added, × k_s, to the interreflected
+    // diffuse transfer (the light's bands above 4 meet zeros there)
+    let t = Instant::now();
+    let (l_gloss, ks, shininess) = (4usize, 0.35, 6.0);
+    let n_gloss = (l_gloss + 1) * (l_gloss + 1);
+    let gplan = TransferPlan::new(&scene.mesh, &TransferOptions { l_max: l_gloss, albedo: Albedo::Uniform(1.0), ..opts.clone() }).map_err(e)?;
+    let glossy = gplan.bake_glossy(TransferKind::Shadowed, &ctl).map_err(e)?;
+    let lobe = ylm_core::convolution::ZonalKernel::phong(shininess, l_gloss, true).map_err(|e| e.to_string())?;
+    let view = shading::glossy_view_transfer(&glossy, 1, &scene.mesh.positions, gplan.normals(), eye, lobe.a_hat(), true, Threads::All).map_err(e)?;
+    let mut shiny = inter.clone();
+    for v in 0..nv {
+        for j in 0..n_gloss {
+            shiny[(v * n + j) * 3..(v * n + j + 1) * 3].iter_mut().for_each(|s| *s += ks * view[v * n_gloss + j]);
+        }
+    }
+    let t_glossy = t.elapsed().as_secs_f64();
     let rotations = [0.0f64, 90.0, 180.0, 270.0];
-    let modes: [(&str, &[f64]); 3] = [("unshadowed", &unshadowed), ("shadowed", &shadowed), ("interreflected", &inter)];
+    let modes: [(&str, &str, &[f64]); 4] =
+        [("unshadowed", "unshadowed", &unshadowed), ("shadowed", "shadowed", &shadowed), ("interreflected", "interreflected", &inter), ("interreflected + glossy", "glossy", &shiny)];
     let mut exposure = None;
     let mut grid = String::new();
     let (mut t_trace, mut t_shade) = (0.0, 0.0);
-    for (name, transfer) in modes {
+    for (name, slug, transfer) in modes {
         let t = Instant::now();
         let image = shading::trace_channels(&bvh, &scene.mesh.triangles, transfer, n, 3, &cam, &topts).map_err(e)?;
         t_trace += t.elapsed().as_secs_f64();
@@ -406,7 +424,7 @@ fn prt_section(dir: &Path) -> Result<String, String> {
             let rgb = shading::shade(&image, &l, 3, Threads::All).map_err(e)?;
             t_shade += t.elapsed().as_secs_f64();
             let x = *exposure.get_or_insert_with(|| mesh_exposure(&rgb, &image.coverage, 3));
-            let file = format!("scene_{name}_{:03}.png", deg as i64);
+            let file = format!("scene_{slug}_{:03}.png", deg as i64);
             write_image(&dir.join(&file), &rgb, w, h, 3, x)?;
             grid += &format!("<td><img src=\"{file}\" alt=\"{name}, light turned {deg}°\"></td>");
         }
@@ -424,7 +442,11 @@ B<sub>v,c</sub> = Σ<sub>i</sub> T<sub>v,i,c</sub> L<sub>i,c</sub> for each colo
 (closed form, no rays), <b>shadowed</b> T adds visibility ({rays} Fibonacci directions per vertex, BVH ray casts),
 <b>interreflected</b> T adds {bounces} bounces of light between the surfaces, channel by channel, so light
 reflected by the red sphere reddens the ground beside it (colour bleeding). Each image is ray cast once; turning the
-light is a rotation of its {n} coefficients and one dot product per pixel, never a new bake.
+light is a rotation of its {n} coefficients and one dot product per pixel, never a new bake. <b>Glossy</b> adds
+k<sub>s</sub> = {ks} times a Phong lobe (exponent {shininess}) about the mirrored view direction, over the light that reaches
+each vertex: a transfer <i>matrix</i> M<sub>v</sub> per vertex (l_max = {l_gloss}, shadowed) gives that light's coefficients
+M<sub>v</sub>L (Sloan et al. 2002, §6); for a fixed camera it folds into one more transfer vector, so the highlights follow the light
+as it turns and stay dark where the light is blocked (<code>ylm prt --glossy</code>, <code>ylm render --specular</code>).
 Reproduce on any mesh with <code>ylm prt MESH --mode interreflected --albedo 0.8,0.5,0.3 -o transfer.npz</code> and
 <code>ylm render MESH --transfer transfer.npz --light sky.hdr --rotate 0,90,180,270 -o frame.png</code>.</p>
 <style>.prt td img{{width:100%}}.prt td,.prt th{{padding:2px}}</style>
@@ -435,12 +457,14 @@ Reproduce on any mesh with <code>ylm prt MESH --mode interreflected --albedo 0.8
 <tr><td>transfer plan (BVH, {rays} directions, SH table)</td><td>{t_plan:.3} s</td></tr>
 <tr><td>unshadowed transfer (closed form)</td><td>{t_unsh:.3} s</td></tr>
 <tr><td>shadowed + {bounces} interreflection passes ({mrays:.2} M directions/s)</td><td>{t_passes:.2} s</td></tr>
-<tr><td>ray casting {traced_m:.1} M primary rays ({w}×{h}, 2×2 per pixel, 3 modes)</td><td>{t_trace:.2} s</td></tr>
+<tr><td>glossy transfer matrices (V × {n_gloss} × {n_gloss}, shadowed) and this view's vectors</td><td>{t_glossy:.2} s</td></tr>
+<tr><td>ray casting {traced_m:.1} M primary rays ({w}×{h}, 2×2 per pixel, {n_modes} modes)</td><td>{t_trace:.2} s</td></tr>
 <tr><td>shading: rotate the light + dot product per pixel</td><td>{shade_ms:.1} ms per image</td></tr></table>
 "#,
         nf = scene.mesh.n_triangles(),
         mrays = (nv * rays * (1 + bounces)) as f64 / t_passes.max(1e-9) / 1e6,
         traced_m = traced / 1e6,
+        n_modes = modes.len(),
         shade_ms = 1e3 * t_shade / frames,
     ))
 }

@@ -377,4 +377,15 @@ fn demo_writes_the_sky_and_its_lighting() {
     let max = img.data.iter().cloned().fold(0.0f32, f32::max);
     let zenith = img.get(0, 0, 2);
     assert!(max / zenith > 1e4, "{max} / {zenith}");
+    // the glossy row: the same exposure as the interreflected one, with highlights added
+    // (k_s > 0 times a lobe over non-negative light, up to ringing): brighter on average
+    assert!(html.contains("scene_glossy_000.png") && html.contains("glossy transfer matrices"));
+    let mean = |name: &str| {
+        let im = ylm_io::read_image(out.join(name)).unwrap();
+        im.data.iter().map(|&v| v as f64).sum::<f64>() / im.data.len() as f64
+    };
+    for deg in ["000", "180"] {
+        let (diffuse, glossy) = (mean(&format!("scene_interreflected_{deg}.png")), mean(&format!("scene_glossy_{deg}.png")));
+        assert!(glossy > 1.02 * diffuse, "light turned {deg}: glossy {glossy}, diffuse {diffuse}");
+    }
 }
