@@ -514,6 +514,16 @@ def test_vertex_colours_written_by_trimesh_are_read_in_each_formats_encoding(tmp
             want = _srgb_decode(k / 255.0)  # PLY and OBJ vertex colours are display (sRGB) colours
         # OBJ writes the colour as a decimal fraction of 255 (trimesh: 8 digits): ~1e-8.
         np.testing.assert_allclose(c, want, rtol=0, atol=1e-7 if ext == "obj" else 1e-15)
+    # The encoding overridden: "linear" takes the values as written, "srgb" decodes them.
+    lin = prt.load_mesh(path, colours="linear")
+    srgb = prt.load_mesh(path, colours="srgb")
+    raw = {tuple(np.round(v, 5)): (a, b) for v, a, b in zip(lin.vertices, lin.colours, srgb.colours)}
+    for v, k in zip(s.vertices, rgba[:, :3]):
+        a, b = raw[tuple(np.round(v, 5))]
+        np.testing.assert_allclose(a, k / 255.0, rtol=0, atol=1e-7 if ext == "obj" else 1e-15)
+        np.testing.assert_allclose(b, _srgb_decode(k / 255.0), rtol=0, atol=1e-7 if ext == "obj" else 1e-15)
+    with pytest.raises(ArgumentError, match="colours"):
+        prt.load_mesh(path, colours="gamma")
 
 
 def test_albedo_mesh_bakes_the_colours_and_refuses_a_mesh_without(tmp_path):
@@ -582,9 +592,11 @@ def test_glossy_shadowed_is_the_visible_outer_product_and_its_visibility_is_embr
         Yv = Y[up][ours]
         np.testing.assert_allclose(M[v], 4 * np.pi / n_samples * Yv.T @ Yv, rtol=0, atol=TOL_GLOSSY_SUM)
     assert disagree <= max(1, FRAC_GRAZING * total), f"{disagree} of {total} rays disagree with Embree"
-    # the torus shadows itself: the inner ring sees less sky than the outer
+    # M_00 = (4π/N) · (visible rays) · y_00² is the fraction of the N rays that see the sky:
+    # about 1/2 (the Fibonacci points above a tangent plane, ±3 %) where the torus does not
+    # shadow itself, much less on its inner ring
     m00 = M[:, 0, 0]
-    assert m00.min() < 0.4 * m00.max() and m00.max() <= 0.5 + 1e-12
+    assert 0.47 < m00.max() < 0.53 and m00.min() < 0.7 * m00.max(), (m00.min(), m00.max())
 
 
 def test_glossy_view_transfer_is_the_phong_lobe_over_the_transferred_radiance(rng):

@@ -224,7 +224,7 @@ class Mesh:
         return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}{colours}, warnings={len(self.warnings)})"
 
 
-def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
+def load_mesh(path: Union[str, "os.PathLike[str]"], *, colours: str = "auto") -> Mesh:
     """Read a triangle mesh file: OBJ, PLY (ASCII, binary, ``.ply.gz``), STL, glTF/GLB.
 
     The format is chosen from the magic bytes, then the extension, then the content
@@ -237,11 +237,16 @@ def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
     Parameters
     ----------
     path : str or os.PathLike
+    colours : {"auto", "srgb", "linear"}, keyword-only
+        How the file's colour values are encoded. ``"auto"``: each format's usual
+        encoding (OBJ ``Kd`` and glTF linear, OBJ vertex colours and PLY sRGB; see
+        docs/CONVENTIONS.md); ``"srgb"`` decodes every colour value from sRGB,
+        ``"linear"`` takes them as written (for files that break their format's habit).
 
     Returns
     -------
     Mesh
-        With :attr:`Mesh.warnings` listing what was cleaned.
+        With :attr:`Mesh.warnings` listing what was cleaned; :attr:`Mesh.colours` linear.
 
     Raises
     ------
@@ -249,11 +254,14 @@ def load_mesh(path: Union[str, "os.PathLike[str]"]) -> Mesh:
         The file could not be read (the path is named).
     ArgumentError
         The file is not a valid mesh (unknown format, corrupt or truncated data, a face
-        index out of range); the message names the file and what is wrong.
+        index out of range); the message names the file and what is wrong. An unknown
+        ``colours``.
     DirectionError
         A non-finite vertex position. :class:`ShapeError`: an empty mesh.
     """
-    v, f, n, c, warnings = _native.mesh_read(os.fspath(path))
+    if colours not in ("auto", "srgb", "linear"):
+        raise ArgumentError(f"colours: {colours!r}; expected 'auto', 'srgb' or 'linear'")
+    v, f, n, c, warnings = _native.mesh_read(os.fspath(path), colours)
     mesh = Mesh.__new__(Mesh)
     mesh._init(v, f, n, c, tuple(warnings))
     return mesh
@@ -567,7 +575,7 @@ def glossy_transfer(
     offset: float = 1e-4,
     threads: Optional[int] = None,
 ) -> NDArray[np.float64]:
-    """Per-vertex glossy transfer matrices (Sloan, Kautz & Snyder 2002, §6).
+    r"""Per-vertex glossy transfer matrices (Sloan, Kautz & Snyder 2002, §6).
 
     The light reaching vertex ``p`` after shadowing (and interreflection), the
     *transferred incident radiance*, has SH coefficients ``L'_p = M[p] @ L`` for distant
@@ -616,7 +624,7 @@ def glossy_view_transfer(
     cs_phase: bool = True,
     threads: Optional[int] = None,
 ) -> NDArray[np.float64]:
-    """The transfer vectors of glossy vertices seen from ``eye``: glossy shading as a dot product.
+    r"""The transfer vectors of glossy vertices seen from ``eye``: glossy shading as a dot product.
 
     For a view fixed by the eye position, the glossy exit radiance is linear in the
     light, ``B_p = g[p] @ L`` (:func:`shade`), with

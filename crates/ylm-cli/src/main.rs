@@ -193,6 +193,11 @@ enum Command {
         /// Several channels bake a coloured transfer (V, n, C) with colour bleeding.
         #[arg(long, value_parser = prt::parse_albedo)]
         albedo: Option<prt::AlbedoArg>,
+        /// How the mesh file's colour values are encoded, for --albedo mesh: auto (each
+        /// format's usual encoding: OBJ Kd and glTF linear, OBJ vertex colours and PLY
+        /// sRGB), srgb (decode every value) or linear (take them as written).
+        #[arg(long, default_value = "auto", value_parser = ["auto", "srgb", "linear"])]
+        mesh_colours: String,
         /// Ray origin offset along the normal, relative to the bounding-box diagonal.
         #[arg(long, default_value_t = 1e-4)]
         offset: f64,
@@ -322,12 +327,13 @@ fn main() -> ExitCode {
             &output,
         ),
         Command::Convert { input, to, from, truncate, output } => convert::run(&input, &to, from.as_deref(), truncate, &output),
-        Command::Prt { mesh, l_max, mode, bounces, glossy, rays, albedo, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
+        Command::Prt { mesh, l_max, mode, bounces, glossy, rays, albedo, mesh_colours, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
             &mesh,
             &prt::Options {
                 l_max,
                 mode,
                 glossy,
+                mesh_colours: mesh_colours.parse().expect("clap checked the value"),
                 bounces,
                 rays,
                 albedo,

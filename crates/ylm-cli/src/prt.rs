@@ -149,6 +149,8 @@ pub struct Options {
     pub mode: Mode,
     /// Also bake the glossy transfer matrices of the same mode (one more pass).
     pub glossy: bool,
+    /// How the mesh file's colour values are encoded (for `--albedo mesh`).
+    pub mesh_colours: ylm_io::mesh::ColourEncoding,
     pub bounces: usize,
     pub rays: usize,
     /// One value (a (V, n) transfer), one per colour channel C (a (V, n, C) transfer), or
@@ -274,7 +276,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         return Err(format!("--rays {}: expected 1..={} rays per vertex", opts.rays, ylm_render::transfer::MAX_SAMPLES));
     }
     let t0 = Instant::now();
-    let (mesh, warnings) = ylm_io::mesh::read_mesh(mesh_path).map_err(|e| e.to_string())?;
+    let (mesh, warnings) = ylm_io::mesh::read_mesh_with(mesh_path, &ylm_io::mesh::ReadOptions { colours: opts.mesh_colours }).map_err(|e| e.to_string())?;
     for w in warnings.messages() {
         eprintln!("ylm: warning: {w}");
     }
@@ -518,5 +520,9 @@ fn conventions(opts: &Options, plan: &TransferPlan, albedo: &AlbedoRows) -> Map<
     c.insert("channels".into(), json!(albedo.channels()));
     // `glossy` (V, n, n[, C]) maps the light to the transferred incident radiance (no albedo)
     c.insert("glossy".into(), json!(opts.glossy));
+    if matches!(albedo, AlbedoRows::Mesh(_)) {
+        // how the file's colour values were read (`--mesh-colours`)
+        c.insert("mesh_colours".into(), json!(opts.mesh_colours.name()));
+    }
     c
 }

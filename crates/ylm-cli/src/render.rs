@@ -1,5 +1,13 @@
 //! `ylm render`: a mesh with baked transfer, lit by an environment map or SH coefficients,
 //! ray cast to PNG / PFM / HDR images; the light (not the transfer) is rotated.
+//!
+//! A transfer baked with `ylm prt --glossy` also shades a glossy lobe: for each camera
+//! position the glossy matrices become that view's transfer vectors
+//! (`ylm_render::shading::glossy_view_transfer`, a normalised Phong lobe of exponent
+//! `--shininess` about the mirrored view direction), which are added × `--specular` to the
+//! diffuse transfer before the image is traced; every light rotation is then still one dot
+//! product per pixel. The glossy part is shaded per vertex and interpolated across each
+//! triangle (as Sloan et al. 2002 did), so highlights need a finely tessellated mesh.
 
 use crate::coefficients::CoefficientsFile;
 use crate::preview;

@@ -76,13 +76,18 @@ fn mesh(v: &[f64], f: &[i64], n: Option<&[f64]>) -> Result<Mesh, RenderError> {
 /// Read a mesh file: (vertices (V, 3) f64, faces (F, 3) i64, normals (V, 3) f64,
 /// colours (V, 3) f64 linear RGB or None, warnings). Normals are the file's (normalised) or
 /// angle-weighted; see `ylm.prt.load_mesh`.
+/// ``colours`` is "auto", "srgb" or "linear" (``ylm_io::mesh::ColourEncoding``).
 #[pyfunction]
+#[pyo3(signature = (path, colours="auto"))]
 #[allow(clippy::type_complexity)]
 fn mesh_read<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
+    colours: &str,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>, Option<Bound<'py, PyArray2<f64>>>, Vec<String>)> {
-    let (m, w) = render(py, || Ok(ylm_io::mesh::read_mesh(&path)?))?;
+    let enc: ylm_io::mesh::ColourEncoding = colours.parse().map_err(|e| raise(py, "ArgumentError", format!("colours: {e}")))?;
+    let opts = ylm_io::mesh::ReadOptions { colours: enc };
+    let (m, w) = render(py, || Ok(ylm_io::mesh::read_mesh_with(&path, &opts)?))?;
     let nv = m.n_vertices();
     let normals = match m.normals {
         Some(n) => n,

@@ -38,11 +38,12 @@ fn corrupt(location: impl Into<String>, message: impl Into<String>) -> IoError {
 }
 
 /// Decode a glTF or GLB file: the mesh (unvalidated), notes, and skipped faces (0).
-pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<String>, usize), IoError> {
-    super::guard(FORMAT, || decode_inner(bytes, base_dir))
+/// `enc`: how the colour values are encoded (linear by default, as the spec says).
+pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncoding) -> Result<(Mesh, Vec<String>, usize), IoError> {
+    super::guard(FORMAT, || decode_inner(bytes, base_dir, enc))
 }
 
-fn decode_inner(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<String>, usize), IoError> {
+fn decode_inner(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncoding) -> Result<(Mesh, Vec<String>, usize), IoError> {
     let g = ::gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| corrupt("JSON / GLB container", e.to_string()))?;
     let root = g.document.into_json();
@@ -145,9 +146,9 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<Stri
             }
             any_colour |= factor.is_some() || colour_0.is_some();
             let f = factor.unwrap_or([1.0; 4]);
-            let f = [f[0], f[1], f[2]].map(f64::from);
+            let f = [f[0], f[1], f[2]].map(|v| enc.to_linear(f64::from(v), false));
             match &colour_0 {
-                Some(c) => colours.extend(c.iter().map(|c| [0, 1, 2].map(|k| f[k] * c[k]))),
+                Some(c) => colours.extend(c.iter().map(|c| [0, 1, 2].map(|k| f[k] * enc.to_linear(c[k], false)))),
                 None => colours.extend(std::iter::repeat_n(f, pos.len())),
             }
             let base = out.positions.len();

@@ -26,6 +26,12 @@
 //! | glTF | material `baseColorFactor` × `COLOR_0` (VEC3/VEC4; float, normalised u8/u16) | linear (the glTF spec) |
 //! | STL | – | – |
 //!
+//! Files that break their format's usual encoding (a PLY written with linear colours, an
+//! OBJ whose `Kd` were typed as display colours) are read with [`ReadOptions::colours`]:
+//! [`ColourEncoding::Srgb`] decodes every colour value the file holds (`Kd`, vertex
+//! colours, `baseColorFactor`, `COLOR_0`) from sRGB, [`ColourEncoding::Linear`] takes them
+//! as they are, and [`ColourEncoding::Auto`] (the default) follows the table.
+//!
 //! A colour given per face (an OBJ material) becomes per vertex by the same angle weighting
 //! as the normals: a vertex shared by faces of several materials takes
 //! $\sum_f \alpha_f(v)\,\mathbf k_f / \sum_f \alpha_f(v)$ over its non-degenerate faces,
@@ -230,10 +236,75 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// ```
 pub fn read_mesh(path: impl AsRef<Path>) -> Result<(Mesh, MeshWarnings), IoError> {
+    read_mesh_with(path, &ReadOptions::default())
+}
+
+/// How the colour values of a mesh file are encoded ("Colours" in the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ColourEncoding {
+    /// Each source's usual encoding, as the table says.
+    #[default]
+    Auto,
+    /// Every colour value is sRGB-encoded: decoded to linear.
+    Srgb,
+    /// Every colour value is linear: taken as it is.
+    Linear,
+}
+
+impl ColourEncoding {
+    /// The linear value of a colour component `v` (scaled to [0, 1]) from a source whose
+    /// usual encoding is sRGB when `srgb_by_default`.
+    pub(crate) fn to_linear(self, v: f64, srgb_by_default: bool) -> f64 {
+        let srgb = match self {
+            ColourEncoding::Auto => srgb_by_default,
+            ColourEncoding::Srgb => true,
+            ColourEncoding::Linear => false,
+        };
+        if srgb {
+            crate::png_io::srgb_to_linear(v)
+        } else {
+            v
+        }
+    }
+
+    /// `"auto"`, `"srgb"` or `"linear"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ColourEncoding::Auto => "auto",
+            ColourEncoding::Srgb => "srgb",
+            ColourEncoding::Linear => "linear",
+        }
+    }
+}
+
+impl std::str::FromStr for ColourEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(ColourEncoding::Auto),
+            "srgb" => Ok(ColourEncoding::Srgb),
+            "linear" => Ok(ColourEncoding::Linear),
+            _ => Err(format!("{s:?}; expected \"auto\", \"srgb\" or \"linear\"")),
+        }
+    }
+}
+
+/// Settings of [`read_mesh_with`] and [`decode_mesh_with`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReadOptions {
+    /// How the file's colour values are encoded (default: each format's usual encoding).
+    pub colours: ColourEncoding,
+}
+
+/// [`read_mesh`] with [`ReadOptions`].
+///
+/// # Errors
+/// As [`read_mesh`].
+pub fn read_mesh_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<(Mesh, MeshWarnings), IoError> {
     let path = path.as_ref();
     let bytes = crate::read_file(path)?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    decode_mesh_named(&bytes, &name, path.parent()).map_err(|e| e.in_file(path))
+    decode_mesh_named_with(&bytes, &name, path.parent(), opts).map_err(|e| e.in_file(path))
 }
 
 /// Decode an in-memory mesh file whose name (for the extension) is `name`, as
@@ -248,6 +319,19 @@ pub fn decode_mesh_named(
     name: &str,
     base_dir: Option<&Path>,
 ) -> Result<(Mesh, MeshWarnings), IoError> {
+    decode_mesh_named_with(bytes, name, base_dir, &ReadOptions::default())
+}
+
+/// [`decode_mesh_named`] with [`ReadOptions`].
+///
+/// # Errors
+/// As [`read_mesh`], unwrapped.
+pub fn decode_mesh_named_with(
+    bytes: &[u8],
+    name: &str,
+    base_dir: Option<&Path>,
+    opts: &ReadOptions,
+) -> Result<(Mesh, MeshWarnings), IoError> {
     let lower = name.to_ascii_lowercase();
     if bytes.starts_with(&GZIP_MAGIC) {
         let inner = gunzip(bytes)?;
@@ -258,7 +342,7 @@ pub fn decode_mesh_named(
                 what: "a gzip file inside a gzip file".to_string(),
             });
         }
-        return decode_mesh_named(&inner, inner_name, base_dir);
+        return decode_mesh_named_with(&inner, inner_name, base_dir, opts);
     }
     let ext = Path::new(&lower).extension().and_then(|e| e.to_str()).unwrap_or("");
     let format = MeshFormat::from_magic(bytes)
@@ -271,7 +355,7 @@ pub fn decode_mesh_named(
                 crate::error::hex_prefix(bytes, 8)
             ),
         })?;
-    decode_mesh(bytes, format, base_dir)
+    decode_mesh_with(bytes, format, base_dir, opts)
 }
 
 /// Decode an in-memory mesh file in a known format, validate it and [`Mesh::clean`] it.
@@ -283,11 +367,25 @@ pub fn decode_mesh(
     format: MeshFormat,
     base_dir: Option<&Path>,
 ) -> Result<(Mesh, MeshWarnings), IoError> {
+    decode_mesh_with(bytes, format, base_dir, &ReadOptions::default())
+}
+
+/// [`decode_mesh`] with [`ReadOptions`].
+///
+/// # Errors
+/// As [`read_mesh`], unwrapped.
+pub fn decode_mesh_with(
+    bytes: &[u8],
+    format: MeshFormat,
+    base_dir: Option<&Path>,
+    opts: &ReadOptions,
+) -> Result<(Mesh, MeshWarnings), IoError> {
+    let enc = opts.colours;
     let (mut mesh, notes, skipped) = match format {
-        MeshFormat::Obj => obj::decode(bytes, base_dir)?,
-        MeshFormat::Ply => ply::decode(bytes)?,
+        MeshFormat::Obj => obj::decode(bytes, base_dir, enc)?,
+        MeshFormat::Ply => ply::decode(bytes, enc)?,
         MeshFormat::Stl => stl::decode(bytes)?,
-        MeshFormat::Gltf => gltf::decode(bytes, base_dir)?,
+        MeshFormat::Gltf => gltf::decode(bytes, base_dir, enc)?,
     };
     mesh.validate_as(format.name())?;
     let mut warnings = mesh.clean_as(format.name())?;

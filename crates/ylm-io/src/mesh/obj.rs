@@ -40,7 +40,8 @@ fn load_mtl(base_dir: Option<&Path>, name: &Path, failed: &std::cell::RefCell<Ve
 
 /// Decode an OBJ file: the mesh (unvalidated), notes, and the count of skipped faces.
 /// `base_dir` is where `mtllib` files are looked up (`None`: materials are not read).
-pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec<String>, usize), IoError> {
+/// `enc`: how the colour values are encoded (`Kd` linear and `v` colours sRGB by default).
+pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncoding) -> Result<(Mesh, Vec<String>, usize), IoError> {
     // `..Default::default()` fills the fields of tobj's optional features, if enabled.
     #[allow(clippy::needless_update)]
     let opts = tobj::LoadOptions {
@@ -143,7 +144,7 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec
         None
     };
     let colours = if all_vertex_colours {
-        Some(vertex_colour.iter().map(|c| c.map(crate::png_io::srgb_to_linear)).collect())
+        Some(vertex_colour.iter().map(|c| c.map(|v| enc.to_linear(v, true))).collect())
     } else if face_kd.iter().any(Option::is_some) {
         let missing = face_kd.iter().filter(|k| k.is_none()).count();
         if missing > 0 {
@@ -152,7 +153,8 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>) -> Result<(Mesh, Vec
                 DEFAULT_KD[0]
             ));
         }
-        let kd: Vec<[f64; 3]> = face_kd.iter().map(|k| k.unwrap_or(DEFAULT_KD)).collect();
+        // decoded per face, before the angle-weighted mean (a mean of linear values)
+        let kd: Vec<[f64; 3]> = face_kd.iter().map(|k| k.unwrap_or(DEFAULT_KD).map(|v| enc.to_linear(v, false))).collect();
         Some(super::face_to_vertex_values(&positions, &triangles, &kd))
     } else {
         None

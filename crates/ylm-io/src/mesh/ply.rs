@@ -140,11 +140,12 @@ fn parse_err(e: ply_rs_bw::parser::ParseError) -> IoError {
 }
 
 /// Decode a PLY file: the mesh (unvalidated), notes, and the count of skipped faces.
-pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
-    super::guard(FORMAT, || decode_inner(bytes))
+/// `enc`: how the colour values are encoded (sRGB by default).
+pub(crate) fn decode(bytes: &[u8], enc: super::ColourEncoding) -> Result<(Mesh, Vec<String>, usize), IoError> {
+    super::guard(FORMAT, || decode_inner(bytes, enc))
 }
 
-fn decode_inner(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
+fn decode_inner(bytes: &[u8], enc: super::ColourEncoding) -> Result<(Mesh, Vec<String>, usize), IoError> {
     let mut reader = Reader::new(std::io::Cursor::new(bytes));
     let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| IoError::InvalidHeader {
         format: FORMAT,
@@ -228,6 +229,6 @@ fn decode_inner(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError> {
     }
     let positions = vertices.iter().map(|v| v.p).collect();
     let normals = has_normals.then(|| vertices.iter().map(|v| v.n).collect());
-    let colours = has_colours.then(|| vertices.iter().map(|v| v.c.map(crate::png_io::srgb_to_linear)).collect());
+    let colours = has_colours.then(|| vertices.iter().map(|v| v.c.map(|c| enc.to_linear(c, true))).collect());
     Ok((Mesh { positions, triangles, normals, colours }, notes, skipped))
 }

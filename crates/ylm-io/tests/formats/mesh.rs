@@ -4,7 +4,7 @@
 use super::common::{expect_err, temp_dir, Rng, RNG_SEED};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use ylm_io::mesh::{decode_mesh_named, read_mesh, Mesh, MeshWarnings};
+use ylm_io::mesh::{decode_mesh_named, decode_mesh_named_with, read_mesh, read_mesh_with, ColourEncoding, Mesh, MeshWarnings, ReadOptions};
 use ylm_io::IoError;
 
 /// Rounding of a few f64 operations on O(1) values (normals of exactly representable
@@ -895,6 +895,57 @@ fn gltf_colour_is_base_colour_factor_times_colour_0() {
     let (b, j) = gltf_parts(&[TWO_SQUARES[0], TWO_SQUARES[1], TWO_SQUARES[3]], &[[0, 1, 2]], None, "");
     let (m, _) = decode_mesh_named(&glb(&j, &b), "t.glb", None).unwrap();
     assert_eq!(m.colours, None);
+}
+
+/// `ReadOptions::colours` overrides each source's usual encoding: `Linear` takes the
+/// values as written, `Srgb` decodes them, in every format; `Auto` is the table.
+#[test]
+fn the_colour_encoding_can_be_overridden_for_files_that_break_their_formats_convention() {
+    let with = |enc: ColourEncoding| ReadOptions { colours: enc };
+    // PLY (sRGB by default): linear keeps k/255
+    let ply = ply_coloured("uchar", ["red", "green", "blue"], [["255", "128", "0"], ["10", "20", "30"], ["1", "2", "3"]]);
+    let (m, _) = decode_mesh_named_with(&ply, "t.ply", None, &with(ColourEncoding::Linear)).unwrap();
+    assert_colour(colours(&m)[0], [1.0, 128.0 / 255.0, 0.0], "PLY as linear");
+    let (a, _) = decode_mesh_named_with(&ply, "t.ply", None, &with(ColourEncoding::Auto)).unwrap();
+    let (b, _) = decode_mesh_named_with(&ply, "t.ply", None, &with(ColourEncoding::Srgb)).unwrap();
+    assert_eq!(a.colours, b.colours, "auto is sRGB for PLY");
+    // OBJ vertex colours (sRGB by default) as linear
+    let obj = "v 0 0 0 0.5 0.25 1\nv 1 0 0 0 0.04 0.8\nv 0 1 0 1 1 1\nf 1 2 3\n";
+    let (m, _) = decode_mesh_named_with(obj.as_bytes(), "t.obj", None, &with(ColourEncoding::Linear)).unwrap();
+    assert_colour(colours(&m)[1], [0.0, 0.04, 0.8], "OBJ v colours as linear");
+    // OBJ Kd (linear by default) as sRGB: decoded per face before the seam's mean
+    let dir = temp_dir("obj-mtl-srgb");
+    write(&dir, "paint.mtl", b"newmtl red\nKd 0.9 0.1 0.05\nnewmtl white\nKd 1 1 1\n");
+    let mut obj = String::from("mtllib paint.mtl\n");
+    for p in TWO_SQUARES {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    obj += "usemtl red\nf 1 2 5 4\nusemtl white\nf 2 3 6 5\n";
+    let path = write(&dir, "squares.obj", obj.as_bytes());
+    let (m, _) = read_mesh_with(&path, &with(ColourEncoding::Srgb)).unwrap();
+    let at = |p: [f64; 3]| colours(&m)[m.positions.iter().position(|q| *q == p).unwrap()];
+    let red = [0.9, 0.1, 0.05].map(srgb_decode);
+    assert_colour(at([0.0, 0.0, 0.0]), red, "Kd as sRGB");
+    assert_colour(at([1.0, 0.0, 0.0]), red.map(|r| (r + 1.0) / 2.0), "the seam: the mean of the decoded colours");
+    assert_eq!(read_mesh_with(&path, &with(ColourEncoding::Linear)).unwrap().0.colours, read_mesh(&path).unwrap().0.colours, "auto is linear for Kd");
+    std::fs::remove_dir_all(&dir).unwrap();
+    // glTF (linear by default) as sRGB: factor and COLOR_0 each decoded
+    let pos: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let mut buf: Vec<u8> = pos.iter().flat_map(|p| p.iter().flat_map(|x| x.to_le_bytes())).collect();
+    buf.extend([255u8, 0, 51, 7, 102, 204, 255, 7, 0, 0, 0, 7]);
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"COLOR_0":1}},"material":0}}]}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorFactor":[0.5,0.25,1.0,1.0]}}}}],"buffers":[{{"byteLength":{}}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":12}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5121,"normalized":true,"count":3,"type":"VEC4"}}]}}"#,
+        buf.len()
+    );
+    let (m, _) = decode_mesh_named_with(&glb(&json, &buf), "t.glb", None, &with(ColourEncoding::Srgb)).unwrap();
+    let f = [0.5, 0.25, 1.0].map(srgb_decode);
+    assert_colour(colours(&m)[1], [0, 1, 2].map(|i| f[i] * srgb_decode([102.0, 204.0, 255.0][i] / 255.0)), "glTF as sRGB");
+    assert_eq!("linear".parse::<ColourEncoding>(), Ok(ColourEncoding::Linear));
+    assert!("sRGB".parse::<ColourEncoding>().unwrap_err().contains("\"srgb\""));
 }
 
 #[test]
