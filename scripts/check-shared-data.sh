@@ -60,4 +60,24 @@ if len(to_red) < 2 or len(to_green) < 2 or bad:
     sys.exit(f"cornell box: no colour bleeding as expected (vertices {bad}; {len(to_red)}, {len(to_green)} facing the walls)")
 PY
 fi
+# The Stanford bunny's glossy transfer matrices (shadowed, l_max 2): each is symmetric, and
+# M_00 = (4π/N)·(visible rays)·y_00² is the fraction of the rays that see the sky: about
+# 1/2 on open convex parts, far less in the crevices (under the ears, between the legs).
+bunny="${1:-../shared/data}/meshes/common-3d-test-models/stanford-bunny.obj"
+if [ -f "$bunny" ]; then
+    "$ylm" prt "$bunny" --mode shadowed --glossy --rays 256 --l-max 2 --no-progress -o "$out/bunny_glossy.npz" > /dev/null
+    python3 - "$out/bunny_glossy.npz" <<'PY'
+import ast, struct, sys, zipfile
+z = zipfile.ZipFile(sys.argv[1])
+b = z.read("glossy.npy")
+hl = struct.unpack("<H", b[8:10])[0]
+nv, n, _ = ast.literal_eval(b[10:10 + hl].decode("latin1"))["shape"]
+m = struct.unpack(f"<{nv * n * n}d", b[10 + hl:10 + hl + 8 * nv * n * n])
+asym = max(abs(m[v * n * n + i * n + j] - m[v * n * n + j * n + i]) for v in range(0, nv, 97) for i in range(n) for j in range(n))
+m00 = [m[v * n * n] for v in range(nv)]
+print(f"bunny glossy: {nv} matrices ({n}x{n}), M_00 from {min(m00):.3f} to {max(m00):.3f}, asymmetry {asym:.1e}")
+if asym != 0.0 or not (0.45 < max(m00) < 0.56) or not (min(m00) < 0.25):
+    sys.exit("bunny glossy transfer: expected symmetric matrices and M_00 from < 0.25 (crevices) to about 1/2")
+PY
+fi
 echo "shared-data checks passed"
