@@ -28,7 +28,7 @@ from typing import NamedTuple, Optional, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
+from . import _native, kernels
 from .errors import ArgumentError, DirectionError, DTypeError, ShapeError
 from .sh import _l_max
 
@@ -682,7 +682,7 @@ def glossy_view_transfer(
         shininess = float(shininess)
         if not (math.isfinite(shininess) and shininess >= 0):
             raise ArgumentError(f"shininess: {shininess}; expected a finite Phong exponent >= 0")
-        lb = np.ascontiguousarray(_native.kernel_phong(shininess, l_max, True), dtype=np.float64)
+        lb = kernels.phong(shininess, l_max).a_hat
     else:
         lb = np.ascontiguousarray(lobe, dtype=np.float64)
         if lb.shape != (l_max + 1,):

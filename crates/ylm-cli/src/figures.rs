@@ -376,10 +376,7 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     let passes = plan.bake_passes(TransferKind::Interreflected { bounces }, &ctl).map_err(e)?;
     let t_passes = t.elapsed().as_secs_f64();
     let shadowed = passes[0].clone();
-    let mut inter = shadowed.clone();
-    for p in &passes[1..] {
-        inter.iter_mut().zip(p).for_each(|(a, b)| *a += b);
-    }
+    let inter = ylm_render::transfer::sum_passes(&passes);
     let nv = plan.n_vertices();
     // the views: trace once per mode, shade once per light rotation
     let (w, h) = (560usize, 360usize);

@@ -26,6 +26,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use ylm_core::Threads;
+use ylm_render::transfer::sum_passes;
 use ylm_render::{Albedo, BakeControl, Pass, TransferOptions, TransferPlan};
 
 /// Transfer modes of the command line.
@@ -388,11 +389,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
             b.set_position((k * nv + ck.current.len() / n) as u64);
         }
         if k == n_diffuse && opts.mode == Mode::Interreflected && diffuse_total.is_none() {
-            let mut t = ck.passes[0].clone();
-            for p in &ck.passes[1..n_diffuse] {
-                t.iter_mut().zip(p).for_each(|(t, b)| *t += b);
-            }
-            diffuse_total = Some(t);
+            diffuse_total = Some(sum_passes(&ck.passes[..n_diffuse]));
         }
         while ck.current.len() < nv * n {
             let start = ck.current.len() / n;
@@ -456,10 +453,8 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     }
     let t_bake = t_bake.elapsed().as_secs_f64();
     let glossy = if opts.glossy { ck.passes.pop() } else { None };
-    let mut transfer = ck.passes[0].clone();
-    for p in &ck.passes[1..] {
-        transfer.iter_mut().zip(p).for_each(|(t, b)| *t += b);
-    }
+    // the diffuse total: already summed for an interreflected glossy pass
+    let transfer = diffuse_total.take().unwrap_or_else(|| sum_passes(&ck.passes));
     let conv = conventions(opts, &plan, &albedo);
     let mut npz = ylm_io::npz::NpzWriter::new();
     let tris: Vec<i64> = mesh.triangles.iter().flatten().map(|&i| i as i64).collect();

@@ -490,12 +490,7 @@ impl TransferPlan {
     /// # Errors
     /// [`RenderError::Cancelled`].
     pub fn bake(&self, kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<f64>, RenderError> {
-        let mut passes = self.bake_passes(kind, ctl)?.into_iter();
-        let mut total = passes.next().unwrap_or_default();
-        for p in passes {
-            total.iter_mut().zip(&p).for_each(|(t, b)| *t += b);
-        }
-        Ok(total)
+        Ok(sum_passes(&self.bake_passes(kind, ctl)?))
     }
 
     /// The passes of a bake, each (V, n) or (V, n, C): `[T^U]`, `[T^S]`, or `[T^S, T^1, ..., T^{N_b}]`.
@@ -503,12 +498,17 @@ impl TransferPlan {
     /// # Errors
     /// [`RenderError::Cancelled`].
     pub fn bake_passes(&self, kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<Vec<f64>>, RenderError> {
+        self.diffuse_passes(kind, ctl, 0)
+    }
+
+    /// [`Self::bake_passes`], reporting progress out of `extra` more passes to follow.
+    fn diffuse_passes(&self, kind: TransferKind, ctl: &BakeControl<'_>, extra: usize) -> Result<Vec<Vec<f64>>, RenderError> {
         let (nv, n) = (self.n_vertices(), self.row_len());
         let n_passes = match kind {
             TransferKind::Unshadowed | TransferKind::Shadowed => 1,
             TransferKind::Interreflected { bounces } => 1 + bounces,
         };
-        let total = nv * n_passes;
+        let total = nv * (n_passes + extra);
         let mut passes: Vec<Vec<f64>> = Vec::with_capacity(n_passes);
         for k in 0..n_passes {
             let mut out = vec![0.0; nv * n];
@@ -536,18 +536,9 @@ impl TransferPlan {
             TransferKind::Unshadowed => self.run_pass(Pass::GlossyUnshadowed, 0..nv, &mut out, ctl, 0, nv)?,
             TransferKind::Shadowed => self.run_pass(Pass::GlossyShadowed, 0..nv, &mut out, ctl, 0, nv)?,
             TransferKind::Interreflected { bounces } => {
+                // the diffuse total, exactly as `bake` sums it, then the glossy pass
+                let diffuse = sum_passes(&self.diffuse_passes(kind, ctl, 1)?);
                 let total = nv * (bounces + 2);
-                let mut passes: Vec<Vec<f64>> = Vec::with_capacity(bounces + 1);
-                for k in 0..=bounces {
-                    let mut p = vec![0.0; nv * self.row_len()];
-                    let pass = if k == 0 { Pass::Shadowed } else { Pass::Bounce { previous: &passes[k - 1] } };
-                    self.run_pass(pass, 0..nv, &mut p, ctl, k * nv, total)?;
-                    passes.push(p);
-                }
-                let mut diffuse = passes.swap_remove(0);
-                for p in &passes {
-                    diffuse.iter_mut().zip(p).for_each(|(t, b)| *t += b);
-                }
                 self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
             }
         }
@@ -832,6 +823,16 @@ impl TransferPlan {
         spread_channels(row, self.channels);
         row.iter_mut().zip(&bounce).for_each(|(r, b)| *r += b);
     }
+}
+
+/// The total of a bake's passes (each of one length, e.g. (V, n) or (V, n, C)), added in
+/// pass order: the sum [`TransferPlan::bake`] returns.
+pub fn sum_passes(passes: &[Vec<f64>]) -> Vec<f64> {
+    let mut total = passes.first().cloned().unwrap_or_default();
+    for p in passes.iter().skip(1) {
+        total.iter_mut().zip(p).for_each(|(t, b)| *t += b);
+    }
+    total
 }
 
 /// The closest hit of a ray, for the gathering passes.
