@@ -210,6 +210,16 @@ pub enum IoError {
         colour: [f64; 3],
     },
 
+    /// Texture coordinates that cannot be used: a non-finite coordinate, a corner index
+    /// past the coordinates, or a layer whose triangles do not match the mesh's.
+    #[error("{format}: texture coordinates (UV): {message}")]
+    BadUv {
+        /// The format concerned, or `"mesh"`.
+        format: &'static str,
+        /// What is wrong, naming the triangle or coordinate.
+        message: String,
+    },
+
     /// A mesh with no vertices or no (non-degenerate) triangles.
     #[error("{format}: empty mesh: {what}")]
     EmptyMesh {

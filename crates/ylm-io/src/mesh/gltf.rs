@@ -68,6 +68,9 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncodin
     let mut all_normals = true;
     let mut colours: Vec<[f64; 3]> = Vec::new();
     let mut any_colour = false;
+    // per vertex, (u, 1 − v) of TEXCOORD_0; whether every primitive has it
+    let mut texcoords: Vec<[f64; 2]> = Vec::new();
+    let mut all_texcoords = true;
     let mut skipped_modes: Vec<String> = Vec::new();
     let mut notes = Vec::new();
 
@@ -144,6 +147,16 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncodin
             if colour_0.as_ref().is_some_and(|c| c.len() != pos.len()) {
                 return Err(corrupt(&where_, "COLOR_0 and POSITION accessors differ in count"));
             }
+            match prim.get(&::gltf::Semantic::TexCoords(0)) {
+                Some(a) => {
+                    let t = read_texcoord(&a, &buffers, &format!("{where_} TEXCOORD_0"))?;
+                    if t.len() != pos.len() {
+                        return Err(corrupt(&where_, "TEXCOORD_0 and POSITION accessors differ in count"));
+                    }
+                    texcoords.extend(t.iter().map(|t| [t[0], 1.0 - t[1]]));
+                }
+                None => all_texcoords = false,
+            }
             any_colour |= factor.is_some() || colour_0.is_some();
             let f = factor.unwrap_or([1.0; 4]);
             let f = [f[0], f[1], f[2]].map(|v| enc.to_linear(f64::from(v), false));
@@ -192,6 +205,11 @@ fn decode_inner(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEncodin
     }
     if doc.materials().any(|m| m.pbr_metallic_roughness().base_color_texture().is_some()) {
         notes.push("glTF materials have a baseColorTexture; textures are not read, baseColorFactor and COLOR_0 are used".to_string());
+    }
+    if all_texcoords && !out.positions.is_empty() {
+        out.uvs = Some(super::UvLayer::per_vertex(texcoords, &out.triangles));
+    } else if !texcoords.is_empty() {
+        notes.push("some glTF primitives have no TEXCOORD_0; the mesh has no texture coordinates".to_string());
     }
     if all_normals && !out.positions.is_empty() {
         out.normals = Some(normals);
@@ -390,6 +408,39 @@ fn read_colour(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Resul
         .map(|i| {
             let e = &data[i * stride..];
             [0, 1, 2].map(|k| {
+                let b = &e[k * size..];
+                scale
+                    * match size {
+                        4 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                        2 => u16::from_le_bytes([b[0], b[1]]) as f64,
+                        _ => b[0] as f64,
+                    }
+            })
+        })
+        .collect())
+}
+
+/// TEXCOORD_0 as stored, (u, v) with v down: FLOAT, or normalised UNSIGNED_BYTE / SHORT.
+fn read_texcoord(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Result<Vec<[f64; 2]>, IoError> {
+    if acc.dimensions() != Dimensions::Vec2 {
+        return Err(corrupt(what, format!("TEXCOORD_0 is {:?}; expected VEC2", acc.dimensions())));
+    }
+    let (size, scale) = match acc.data_type() {
+        DataType::F32 => (4, 1.0),
+        DataType::U8 if acc.normalized() => (1, 1.0 / u8::MAX as f64),
+        DataType::U16 if acc.normalized() => (2, 1.0 / u16::MAX as f64),
+        t => {
+            return Err(corrupt(
+                what,
+                format!("TEXCOORD_0 component type {t:?} (normalized: {}); expected FLOAT, or normalized UNSIGNED_BYTE or UNSIGNED_SHORT", acc.normalized()),
+            ))
+        }
+    };
+    let (data, stride, count) = accessor_bytes(acc, buffers, what)?;
+    Ok((0..count)
+        .map(|i| {
+            let e = &data[i * stride..];
+            [0, 1].map(|k| {
                 let b = &e[k * size..];
                 scale
                     * match size {

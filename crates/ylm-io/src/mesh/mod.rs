@@ -38,6 +38,18 @@
 //! so the colour is independent of how a polygon was triangulated. Alpha channels and
 //! textures (`map_Kd`, `baseColorTexture`) are not read; a note says so.
 //!
+//! # Texture coordinates ([`Mesh::uvs`])
+//!
+//! | Format | Source |
+//! |--------|--------|
+//! | OBJ | `vt u v` lines, indexed per face corner (`f v/vt`); seams keep one vertex |
+//! | PLY | vertex `u v`, `s t`, `texture_u texture_v` or `texture_s texture_t` |
+//! | glTF | `TEXCOORD_0` (float, normalised u8/u16), read as (u, 1 − v) |
+//! | STL | – |
+//!
+//! A file whose faces do not all carry coordinates (OBJ faces without `vt`, glTF
+//! primitives without `TEXCOORD_0`) gets none, with a note. The convention is [`UvLayer`]'s.
+//!
 //! # Normals (Thürmer–Wüthrich)
 //!
 //! Where the file has no usable normals, the normal at vertex $v$ is the angle-weighted
@@ -94,7 +106,8 @@ pub const MAX_MESH_BYTES: u64 = 1 << 32;
 /// - `normals`: optional (V, 3) `f64`, one per vertex; after [`Mesh::clean`] (which
 ///   [`read_mesh`] runs) each is unit length, or exactly zero for a vertex no triangle uses;
 /// - `colours`: optional (V, 3) `f64`, linear RGB diffuse colour per vertex, each component
-///   finite and ≥ 0 (module docs, "Colours").
+///   finite and ≥ 0 (module docs, "Colours");
+/// - `uvs`: optional texture coordinates indexed per triangle corner ([`UvLayer`]).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mesh {
     /// (V, 3): vertex positions.
@@ -105,6 +118,44 @@ pub struct Mesh {
     pub normals: Option<Vec<[f64; 3]>>,
     /// (V, 3): per-vertex linear RGB diffuse colour, if the file has one.
     pub colours: Option<Vec<[f64; 3]>>,
+    /// Texture coordinates, if the file has them for every triangle corner.
+    pub uvs: Option<UvLayer>,
+}
+
+/// Texture coordinates ("UV"), indexed per **triangle corner**, so that a vertex on a seam
+/// of the UV layout keeps one position and normal (one transfer row) while the faces on
+/// either side of the seam give it different coordinates.
+///
+/// # Shapes and convention
+/// - `coords`: (U, 2) `f64`, finite; (u, v) with (0, 0) the **lower-left** corner of the
+///   texture, u to the right and v up: the OBJ / OpenGL convention. glTF's `TEXCOORD_0`,
+///   whose origin is the upper-left corner, is read as (u, 1 − v). Values outside [0, 1]
+///   are kept as they are.
+/// - `triangles`: (F, 3) `u32`: for triangle f of [`Mesh::triangles`] (same order), the
+///   indices into `coords` of its three corners, in the same corner order.
+///
+/// Texel (column x, row y) of a W × H texture, row 0 at the top as images are stored,
+/// covers u ∈ [x/W, (x+1)/W] and v ∈ [1 − (y+1)/H, 1 − y/H].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct UvLayer {
+    /// (U, 2): the coordinates.
+    pub coords: Vec<[f64; 2]>,
+    /// (F, 3): per triangle, its corners' indices into `coords`.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl UvLayer {
+    /// The (u, v) of the three corners of triangle `f`. Indices must be valid
+    /// ([`Mesh::validate`]).
+    pub fn corners(&self, f: usize) -> [[f64; 2]; 3] {
+        self.triangles[f].map(|i| self.coords[i as usize])
+    }
+
+    /// A layer with one coordinate per vertex, (V, 2), used by every corner of that vertex
+    /// (PLY and glTF store them so).
+    pub fn per_vertex(coords: Vec<[f64; 2]>, triangles: &[[u32; 3]]) -> UvLayer {
+        UvLayer { coords, triangles: triangles.to_vec() }
+    }
 }
 
 /// What [`read_mesh`] or [`Mesh::clean`] changed or noticed. Nothing is printed; a caller
@@ -525,9 +576,20 @@ impl Mesh {
         triangles: Vec<[u32; 3]>,
         normals: Option<Vec<[f64; 3]>>,
     ) -> Result<Mesh, IoError> {
-        let m = Mesh { positions, triangles, normals, colours: None };
+        let m = Mesh { positions, triangles, normals, colours: None, uvs: None };
         m.validate()?;
         Ok(m)
+    }
+
+    /// This mesh with texture coordinates, validated.
+    ///
+    /// # Errors
+    /// [`IoError::BadUv`] for a layer whose triangle count is not F, a corner index past
+    /// the coordinates, or a non-finite coordinate.
+    pub fn with_uvs(mut self, uvs: UvLayer) -> Result<Mesh, IoError> {
+        self.uvs = Some(uvs);
+        self.validate()?;
+        Ok(self)
     }
 
     /// This mesh with per-vertex linear RGB colours (V, 3), validated.
@@ -597,6 +659,23 @@ impl Mesh {
             }
             if let Some(vertex) = c.iter().position(|k| !k.iter().all(|x| x.is_finite() && *x >= 0.0)) {
                 return Err(IoError::BadColour { format, vertex, colour: c[vertex] });
+            }
+        }
+        if let Some(uv) = &self.uvs {
+            let bad = |message: String| Err(IoError::BadUv { format, message });
+            if uv.triangles.len() != self.triangles.len() {
+                return bad(format!(
+                    "{} triangles of corner indices for a mesh of {} triangles; expected one per triangle",
+                    uv.triangles.len(),
+                    self.triangles.len()
+                ));
+            }
+            if let Some(k) = uv.coords.iter().position(|c| !(c[0].is_finite() && c[1].is_finite())) {
+                return bad(format!("coordinate {k} is ({}, {}); expected finite values", uv.coords[k][0], uv.coords[k][1]));
+            }
+            let nu = uv.coords.len();
+            if let Some((face, t)) = uv.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i as usize >= nu)) {
+                return bad(format!("triangle {face} has corner indices {t:?}, but there are {nu} coordinates (valid indices 0..{nu})"));
             }
         }
         Ok(())
@@ -681,7 +760,15 @@ impl Mesh {
         let mut w = MeshWarnings::default();
         let before = self.triangles.len();
         let positions = &self.positions;
-        self.triangles.retain(|&t| triangle_normal(positions, t).is_some());
+        let keep: Vec<bool> = self.triangles.iter().map(|&t| triangle_normal(positions, t).is_some()).collect();
+        // (`retain` visits the elements in order)
+        let mut it = keep.iter();
+        self.triangles.retain(|_| it.next().copied().unwrap_or(false));
+        if let Some(uv) = &mut self.uvs {
+            // the corner indices follow their triangles
+            let mut it = keep.iter();
+            uv.triangles.retain(|_| it.next().copied().unwrap_or(false));
+        }
         w.degenerate_triangles = before - self.triangles.len();
         if self.triangles.is_empty() {
             return Err(IoError::EmptyMesh {

@@ -11,6 +11,9 @@
 //!   that of a vertex of an earlier group (which is what a `v` line shared by two groups
 //!   becomes) is the same vertex. Within one group, distinct `v` lines stay distinct.
 //!   Vertices no face refers to are dropped (by `tobj`).
+//! - Texture coordinates (`vt`) are indexed per face corner in OBJ and stay so
+//!   ([`super::UvLayer`]): a vertex on a UV seam stays one vertex. If some faces have
+//!   none, the mesh gets none (a note says so).
 //! - Normals (`vn`) are indexed per face corner in OBJ. They are kept as per-vertex normals
 //!   when every corner of a vertex carries the same normal; otherwise (hard edges, or faces
 //!   without normals) they are dropped with a note and recomputed.
@@ -65,6 +68,8 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
         }
     })?;
 
+    // tobj gives a corner without `vt` (or `vn`) the previous corner's index: look for them
+    let (all_vt, all_vn) = corners_have_vt_vn(bytes);
     let mut positions: Vec<[f64; 3]> = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     // Per global vertex: its `v x y z r g b` colour (sRGB), if every vertex has one.
@@ -80,8 +85,11 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
     let materials = materials.unwrap_or_default();
     // Per global vertex: the normal of its first corner, and whether every corner agreed.
     let mut corner_normal: Vec<Option<[f64; 3]>> = Vec::new();
-    let mut normals_ok = true;
+    let mut normals_ok = all_vn;
     let mut earlier: HashMap<[u64; 3], u32> = HashMap::new();
+    // texture coordinates (all models' `vt`, in one array) and per triangle its corners'
+    let (mut uv_coords, mut uv_triangles): (Vec<[f64; 2]>, Vec<[u32; 3]>) = (Vec::new(), Vec::new());
+    let mut uvs_ok = all_vt;
     for model in &models {
         let m = &model.mesh;
         let first_new = positions.len();
@@ -109,6 +117,12 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
         }
         let has_normals = !m.normals.is_empty() && m.normal_indices.len() == m.indices.len();
         normals_ok &= has_normals;
+        let has_uvs = !m.texcoords.is_empty() && m.texcoord_indices.len() == m.indices.len();
+        uvs_ok &= has_uvs;
+        let uv_base = uv_coords.len() as u32;
+        if has_uvs {
+            uv_coords.extend(m.texcoords.chunks_exact(2).map(|t| [t[0], t[1]]));
+        }
         for (k, tri) in m.indices.chunks_exact(3).enumerate() {
             // tobj checked the indices against its own arrays; `get` keeps this panic-free.
             let mut t = [0u32; 3];
@@ -125,6 +139,17 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
                         Some(_) => normals_ok = false,
                     }
                 }
+            }
+            if has_uvs {
+                let mut u = [0u32; 3];
+                for c in 0..3 {
+                    let ti = m.texcoord_indices[3 * k + c];
+                    if ti as usize >= m.texcoords.len() / 2 {
+                        return Err(internal(k));
+                    }
+                    u[c] = uv_base + ti;
+                }
+                uv_triangles.push(u);
             }
             triangles.push(t);
             face_kd.push(kd);
@@ -159,10 +184,37 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
     } else {
         None
     };
+    let any_uvs = models.iter().any(|m| !m.mesh.texcoords.is_empty());
+    let uvs = if any_uvs && uvs_ok {
+        Some(super::UvLayer { coords: uv_coords, triangles: uv_triangles })
+    } else {
+        if any_uvs {
+            notes.push("OBJ texture coordinates (vt) are missing on some faces; the mesh has none".to_string());
+        }
+        None
+    };
     if materials.iter().any(|m| m.diffuse_texture.is_some()) {
         notes.push("OBJ materials have diffuse textures (map_Kd); textures are not read, Kd is used".to_string());
     }
-    Ok((Mesh { positions, triangles, normals, colours }, notes, 0))
+    Ok((Mesh { positions, triangles, normals, colours, uvs }, notes, 0))
+}
+
+/// Whether every corner of every `f` line names a texture coordinate (`v/vt`, `v/vt/vn`)
+/// and whether every one names a normal (`v//vn`, `v/vt/vn`).
+fn corners_have_vt_vn(bytes: &[u8]) -> (bool, bool) {
+    let (mut vt, mut vn) = (true, true);
+    for line in bytes.split(|&b| b == b'\n') {
+        let mut tokens = line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty());
+        if tokens.next() != Some(b"f") {
+            continue;
+        }
+        for corner in tokens {
+            let mut parts = corner.split(|&b| b == b'/').skip(1);
+            vt &= parts.next().is_some_and(|p| !p.is_empty());
+            vn &= parts.next().is_some_and(|p| !p.is_empty());
+        }
+    }
+    (vt, vn)
 }
 
 /// Bits of a coordinate with -0.0 folded into +0.0, for welding equal positions.

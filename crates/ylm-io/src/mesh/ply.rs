@@ -9,7 +9,9 @@
 //! the result is decoded from sRGB to linear (vertex colours in PLY are display colours, as
 //! scanners and MeshLab write them; alpha is not read). Faces with more than three vertices are fan-triangulated
 //! $(v_0, v_k, v_{k+1})$; faces with fewer are skipped and counted as degenerate. Other
-//! elements and properties are read past and ignored. `ply-rs-bw` caps what it
+//! elements and properties are read past and ignored. Texture coordinates: the vertex
+//! properties `u v` (or `s t`, `texture_u texture_v`, `texture_s texture_t`), one pair per
+//! vertex, v up. `ply-rs-bw` caps what it
 //! preallocates from header counts, so a lying header cannot exhaust memory.
 
 use super::Mesh;
@@ -25,7 +27,12 @@ struct Vertex {
     n: [f64; 3],
     /// The colour as read, scaled to [0, 1] (still sRGB-encoded).
     c: [f64; 3],
+    /// Texture coordinates (u, v).
+    uv: [f64; 2],
 }
+
+/// The texture-coordinate property names: any pair, both of it.
+const UV_NAMES: [[&str; 2]; 4] = [["u", "v"], ["s", "t"], ["texture_u", "texture_v"], ["texture_s", "texture_t"]];
 
 /// A colour component scaled to [0, 1]: integers by their type's maximum.
 fn colour_component(p: &Property) -> Option<f64> {
@@ -70,6 +77,8 @@ impl PropertyAccess for Vertex {
             "nx" => &mut self.n[0],
             "ny" => &mut self.n[1],
             "nz" => &mut self.n[2],
+            "u" | "s" | "texture_u" | "texture_s" => &mut self.uv[0],
+            "v" | "t" | "texture_v" | "texture_t" => &mut self.uv[1],
             "red" | "diffuse_red" | "green" | "diffuse_green" | "blue" | "diffuse_blue" => {
                 let k = match name.trim_start_matches("diffuse_") {
                     "red" => 0,
@@ -171,6 +180,7 @@ fn decode_inner(bytes: &[u8], enc: super::ColourEncoding) -> Result<(Mesh, Vec<S
     let scalar_prop = |c: &str| matches!(vdef.properties.get(c).map(|p| &p.data_type), Some(PropertyType::Scalar(_)));
     let has_normals = ["nx", "ny", "nz"].iter().all(|c| scalar_prop(c));
     let has_colours = COLOUR_NAMES.iter().any(|names| names.iter().all(|c| scalar_prop(c)));
+    let has_uvs = UV_NAMES.iter().any(|names| names.iter().all(|c| scalar_prop(c)));
     let mut notes = Vec::new();
     if let Some(fdef) = header.elements.get("face") {
         let list = ["vertex_indices", "vertex_index"]
@@ -230,5 +240,6 @@ fn decode_inner(bytes: &[u8], enc: super::ColourEncoding) -> Result<(Mesh, Vec<S
     let positions = vertices.iter().map(|v| v.p).collect();
     let normals = has_normals.then(|| vertices.iter().map(|v| v.n).collect());
     let colours = has_colours.then(|| vertices.iter().map(|v| v.c.map(|c| enc.to_linear(c, true))).collect());
-    Ok((Mesh { positions, triangles, normals, colours }, notes, skipped))
+    let uvs = has_uvs.then(|| super::UvLayer::per_vertex(vertices.iter().map(|v| v.uv).collect(), &triangles));
+    Ok((Mesh { positions, triangles, normals, colours, uvs }, notes, skipped))
 }

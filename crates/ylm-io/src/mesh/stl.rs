@@ -108,5 +108,5 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<(Mesh, Vec<String>, usize), IoError
         }
         triangles.push(t);
     }
-    Ok((Mesh { positions, triangles, normals: None, colours: None }, notes, 0))
+    Ok((Mesh { positions, triangles, normals: None, colours: None, uvs: None }, notes, 0))
 }

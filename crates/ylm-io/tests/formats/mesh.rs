@@ -95,7 +95,7 @@ fn geometry(m: &Mesh) -> Vec<[[i64; 3]; 3]> {
 }
 
 fn expected_geometry(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> Vec<[[i64; 3]; 3]> {
-    geometry(&Mesh { positions: pos.to_vec(), triangles: tris.to_vec(), normals: None, colours: None })
+    geometry(&Mesh { positions: pos.to_vec(), triangles: tris.to_vec(), normals: None, colours: None, uvs: None })
 }
 
 fn assert_unit_or_zero(m: &Mesh) {
@@ -961,4 +961,140 @@ fn cleaning_keeps_colours_with_their_vertices() {
     assert_eq!(m.n_triangles(), 1);
     assert_eq!(colours(&m), &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------
+// Texture coordinates
+// ---------------------------------------------------------------------------------------
+
+/// OBJ `vt` stay per corner: the unit cube unfolded as a cross has 14 coordinates for its
+/// 8 vertices, and each seam vertex keeps one position (8 vertices) while its faces give it
+/// different (u, v). The coordinates read back exactly as written (binary fractions).
+#[test]
+fn obj_texture_coordinates_are_per_corner_so_seams_keep_one_vertex() {
+    let (pos, quads) = cube();
+    // per quad corner: (u, v) = (column, row) / 4 of a 4 × 4 grid, distinct per face
+    let mut text = String::new();
+    for p in &pos {
+        text += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    let mut want: Vec<[[f64; 2]; 4]> = Vec::new();
+    for (f, _) in quads.iter().enumerate() {
+        let (u0, v0) = ((f % 3) as f64 * 0.25, (f / 3) as f64 * 0.25);
+        let c = [[u0, v0], [u0 + 0.25, v0], [u0 + 0.25, v0 + 0.25], [u0, v0 + 0.25]];
+        for uv in c {
+            text += &format!("vt {} {}\n", uv[0], uv[1]);
+        }
+        want.push(c);
+    }
+    for (f, q) in quads.iter().enumerate() {
+        text += "f";
+        for (k, v) in q.iter().enumerate() {
+            text += &format!(" {}/{}", v + 1, 4 * f + k + 1);
+        }
+        text += "\n";
+    }
+    let (m, w) = decode_mesh_named(text.as_bytes(), "cube.obj", None).unwrap();
+    assert_eq!(m.n_vertices(), 8, "seams must not split vertices");
+    let uv = m.uvs.as_ref().expect("uvs");
+    assert_eq!(uv.triangles.len(), m.n_triangles());
+    assert_eq!(uv.coords.len(), 24);
+    // each triangle's corners map to the quad corners they came from (tobj fans (0, k, k+1))
+    for (t, (tri, uvt)) in m.triangles.iter().zip(&uv.triangles).enumerate() {
+        let (f, k) = (t / 2, t % 2 + 1);
+        let q = quads[f];
+        // (tobj renumbers vertices in order of first use: compare positions)
+        assert_eq!(tri.map(|i| m.positions[i as usize]), [q[0], q[k], q[k + 1]].map(|i| pos[i as usize]), "triangle {t}");
+        let got = uv.corners(t);
+        assert_eq!(got, [want[f][0], want[f][k], want[f][k + 1]], "triangle {t}");
+        assert_eq!(*uvt, [4 * f as u32, (4 * f + k) as u32, (4 * f + k + 1) as u32]);
+    }
+    assert!(w.is_empty(), "{:?}", w.messages());
+    // faces without vt: no layer, a note
+    let partial = text.replacen("/1 ", " ", 1).replacen("/2 ", " ", 1).replacen("/3 ", " ", 1).replacen("/4\n", "\n", 1);
+    let (m, w) = decode_mesh_named(partial.as_bytes(), "cube.obj", None).unwrap();
+    assert_eq!(m.uvs, None);
+    assert!(w.notes.iter().any(|n| n.contains("vt")), "{:?}", w.notes);
+}
+
+/// PLY `u v` (and the other names) and glTF `TEXCOORD_0` are per vertex; glTF's v runs down
+/// and is read as 1 − v. Normalised u16 coordinates scale by 65535.
+#[test]
+fn ply_and_gltf_texture_coordinates_per_vertex_with_gltf_v_flipped() {
+    let pos = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let uvs = [[0.125, 0.25], [0.75, 0.5], [0.0, 1.0]];
+    for names in [["u", "v"], ["s", "t"], ["texture_u", "texture_v"]] {
+        let mut ply = format!(
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float {}\nproperty float {}\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n",
+            names[0], names[1]
+        );
+        for (p, t) in pos.iter().zip(&uvs) {
+            ply += &format!("{} {} {} {} {}\n", p[0], p[1], p[2], t[0], t[1]);
+        }
+        ply += "3 0 1 2\n";
+        let (m, _) = decode_mesh_named(ply.as_bytes(), "t.ply", None).unwrap();
+        let uv = m.uvs.expect("uvs");
+        assert_eq!(uv.coords, uvs.to_vec(), "{names:?}");
+        assert_eq!(uv.triangles, vec![[0, 1, 2]]);
+    }
+    // glTF: FLOAT in primitive 0, normalised UNSIGNED_SHORT in primitive 1
+    let mut buf: Vec<u8> = pos.iter().flat_map(|p| p.iter().flat_map(|&x| (x as f32).to_le_bytes())).collect();
+    buf.extend(uvs.iter().flat_map(|t| t.iter().flat_map(|&x| (x as f32).to_le_bytes())));
+    let u16s: [[u16; 2]; 3] = [[0, 65535], [13107, 0], [65535, 32768]];
+    buf.extend(u16s.iter().flat_map(|t| t.iter().flat_map(|x| x.to_le_bytes())));
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}}}},
+                                  {{"attributes":{{"POSITION":0,"TEXCOORD_0":2}}}}]}}],
+        "buffers":[{{"byteLength":{}}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}},
+                       {{"buffer":0,"byteOffset":60,"byteLength":12}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}},
+                     {{"bufferView":2,"componentType":5123,"normalized":true,"count":3,"type":"VEC2"}}]}}"#,
+        buf.len()
+    );
+    let (m, _) = decode_mesh_named(&glb(&json, &buf), "t.glb", None).unwrap();
+    let uv = m.uvs.expect("uvs");
+    assert_eq!(uv.triangles, vec![[0, 1, 2], [3, 4, 5]]);
+    for (k, t) in uvs.iter().enumerate() {
+        assert_eq!(uv.coords[k], [t[0], 1.0 - t[1]], "float vertex {k}");
+    }
+    for (k, t) in u16s.iter().enumerate() {
+        let want = [t[0] as f64 / 65535.0, 1.0 - t[1] as f64 / 65535.0];
+        assert_eq!(uv.coords[3 + k], want, "u16 vertex {k}");
+    }
+    // a primitive without TEXCOORD_0: none, with a note
+    let json2 = json.replacen(r#","TEXCOORD_0":2"#, "", 1);
+    let (m, w) = decode_mesh_named(&glb(&json2, &buf), "t.glb", None).unwrap();
+    assert_eq!(m.uvs, None);
+    assert!(w.notes.iter().any(|n| n.contains("TEXCOORD_0")), "{:?}", w.notes);
+}
+
+/// Cleaning drops the corner indices of degenerate triangles with them; bad layers are
+/// errors naming the triangle or coordinate.
+#[test]
+fn cleaning_keeps_uvs_with_their_triangles_and_bad_layers_are_errors() {
+    use ylm_io::mesh::UvLayer;
+    let pos = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 0.0, 0.0]];
+    // triangle 1 is degenerate (collinear)
+    let tris = vec![[0, 1, 2], [0, 1, 3], [1, 3, 2]];
+    let layer = UvLayer { coords: vec![[0.0, 0.0], [0.5, 0.0], [0.0, 0.5], [1.0, 0.0]], triangles: vec![[0, 1, 2], [3, 3, 3], [1, 3, 2]] };
+    let mut m = Mesh::new(pos.clone(), tris.clone(), None).unwrap().with_uvs(layer.clone()).unwrap();
+    let w = m.clean().unwrap();
+    assert_eq!(w.degenerate_triangles, 1);
+    assert_eq!(m.triangles, vec![[0, 1, 2], [1, 3, 2]]);
+    assert_eq!(m.uvs.as_ref().unwrap().triangles, vec![[0, 1, 2], [1, 3, 2]]);
+    let base = Mesh::new(pos, tris, None).unwrap();
+    let short = UvLayer { triangles: layer.triangles[..2].to_vec(), ..layer.clone() };
+    let e = base.clone().with_uvs(short).unwrap_err();
+    assert!(matches!(e, IoError::BadUv { .. }) && e.to_string().contains("2 triangles"), "{e}");
+    let mut past = layer.clone();
+    past.triangles[2] = [1, 4, 2];
+    let e = base.clone().with_uvs(past).unwrap_err();
+    assert!(e.to_string().contains("triangle 2") && e.to_string().contains("4 coordinates"), "{e}");
+    let mut nan = layer;
+    nan.coords[3] = [f64::NAN, 0.0];
+    let e = base.with_uvs(nan).unwrap_err();
+    assert!(e.to_string().contains("coordinate 3"), "{e}");
 }

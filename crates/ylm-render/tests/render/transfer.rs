@@ -393,7 +393,7 @@ fn albedo_per_vertex_zero_normals_and_bad_options() {
     ] {
         assert!(TransferPlan::new(&m, &bad).is_err(), "{bad:?}");
     }
-    let bad_mesh = Mesh { positions: vec![[0.0; 3]], triangles: vec![[0, 0, 5]], normals: None, colours: None };
+    let bad_mesh = Mesh { positions: vec![[0.0; 3]], triangles: vec![[0, 0, 5]], normals: None, colours: None, uvs: None };
     assert!(matches!(TransferPlan::new(&bad_mesh, &opts(2, 64, 1.0)), Err(RenderError::Mesh(_))));
 }
 
