@@ -4,6 +4,7 @@
 //! |--------|------|
 //! | [`bvh`] | binned-SAH BVH over triangles, any-hit and closest-hit rays (`f64`) |
 //! | [`transfer`] | per-vertex diffuse transfer vectors and glossy transfer matrices: unshadowed (closed form), shadowed, interreflected |
+//! | [`texels`] | per-texel transfer over a UV atlas: the texels' surface points, bilinear lookups |
 //! | [`camera`] | pinhole camera, primary rays |
 //! | [`shading`] | per-pixel transfer images traced once, shaded under any light as dot products; glossy transfer turned into a view's transfer vectors |
 //! | [`scene`] | procedural meshes (plane, sphere, torus, box) and the demo scene |
@@ -30,9 +31,11 @@ pub mod camera;
 mod error;
 pub mod scene;
 pub mod shading;
+pub mod texels;
 pub mod transfer;
 
 pub use bvh::{Bvh, Hit};
 pub use camera::Camera;
 pub use error::RenderError;
-pub use transfer::{Albedo, BakeControl, Pass, TransferKind, TransferOptions, TransferPlan};
+pub use texels::{TexelAtlas, TexelTransfer};
+pub use transfer::{Albedo, BakeControl, Pass, SurfacePoint, TransferKind, TransferOptions, TransferPlan};

@@ -113,6 +113,60 @@ pub fn trace_channels(
     camera: &Camera,
     opts: &TraceOptions,
 ) -> Result<TransferImage, RenderError> {
+    check_trace(n, channels, opts)?;
+    let shape = if channels == 1 { format!("{n}") } else { format!("{n}, {channels}") };
+    let row = n * channels;
+    if transfer.len() % row != 0 {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape})"), expected: (transfer.len() / row + 1) * row, got: transfer.len() });
+    }
+    let nv = transfer.len() / row;
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
+        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape}) for triangle {t:?}"), expected: (t.iter().max().copied().unwrap_or(0) as usize + 1) * row, got: transfer.len() });
+    }
+    let lookup = |tri: u32, b: [f64; 3], weight: f64, a: &mut [f64]| {
+        let t = triangles[tri as usize];
+        for j in 0..3 {
+            let q = &transfer[t[j] as usize * row..(t[j] as usize + 1) * row];
+            let bj = b[j] * weight;
+            a.iter_mut().zip(q).for_each(|(a, q)| *a += bj * q);
+        }
+    };
+    trace_with(bvh, n, channels, camera, opts, &lookup)
+}
+
+/// Trace the view of `camera` through `bvh` and look up per-texel transfer at each visible
+/// point: the hit's (u, v), interpolated from its triangle's corners in `uvs`, sampled
+/// bilinearly from `texels` ([`crate::texels::TexelTransfer::sample`]).
+///
+/// # Shapes
+/// `uvs`: the layer of the mesh the BVH was built from (one corner triple per triangle).
+///
+/// # Errors
+/// As [`trace`]; [`RenderError::ShapeMismatch`] if `uvs` has fewer triangles than the BVH.
+pub fn trace_texels(
+    bvh: &Bvh,
+    uvs: &ylm_io::mesh::UvLayer,
+    texels: &crate::texels::TexelTransfer,
+    camera: &Camera,
+    opts: &TraceOptions,
+) -> Result<TransferImage, RenderError> {
+    check_trace(texels.n, texels.channels, opts)?;
+    if uvs.triangles.len() < bvh.n_triangles() {
+        return Err(RenderError::ShapeMismatch { what: "texture coordinates (F, 3) of the mesh".into(), expected: bvh.n_triangles(), got: uvs.triangles.len() });
+    }
+    if let Some(f) = uvs.triangles.iter().position(|t| t.iter().any(|&i| i as usize >= uvs.coords.len())) {
+        return Err(RenderError::ShapeMismatch { what: format!("texture coordinates for triangle {f}"), expected: uvs.coords.len(), got: uvs.triangles[f].iter().max().copied().unwrap_or(0) as usize + 1 });
+    }
+    let lookup = |tri: u32, b: [f64; 3], weight: f64, a: &mut [f64]| {
+        let c = uvs.corners(tri as usize);
+        let uv = [0, 1].map(|k| b[0] * c[0][k] + b[1] * c[1][k] + b[2] * c[2][k]);
+        texels.sample(uv, weight, a);
+    };
+    trace_with(bvh, texels.n, texels.channels, camera, opts, &lookup)
+}
+
+/// The checks of [`trace`] on the image and the transfer's shape.
+fn check_trace(n: usize, channels: usize, opts: &TraceOptions) -> Result<(), RenderError> {
     let (w, h, k) = (opts.width, opts.height, opts.supersample);
     let bad = |name: &'static str, message: String| RenderError::InvalidArgument { name, message };
     if w == 0 || h == 0 || w.saturating_mul(h) > MAX_PIXELS {
@@ -128,15 +182,18 @@ pub fn trace_channels(
     if !(1..=crate::transfer::MAX_CHANNELS).contains(&channels) {
         return Err(bad("channels", format!("{channels}; expected 1..={}", crate::transfer::MAX_CHANNELS)));
     }
-    let shape = if channels == 1 { format!("{n}") } else { format!("{n}, {channels}") };
+    Ok(())
+}
+
+/// A per-hit transfer lookup: `(triangle, barycentrics, weight, acc)` adds weight × the
+/// transfer at the hit to `acc` (n·C,).
+type Lookup<'a> = dyn Fn(u32, [f64; 3], f64, &mut [f64]) + Sync + 'a;
+
+/// The tracing loop of [`trace_channels`] and [`trace_texels`] (checked by the caller).
+fn trace_with(bvh: &Bvh, n: usize, channels: usize, camera: &Camera, opts: &TraceOptions, lookup: &Lookup<'_>) -> Result<TransferImage, RenderError> {
+    let (w, h, k) = (opts.width, opts.height, opts.supersample);
+    let l = (n as f64).sqrt().round() as usize;
     let (sh_n, n) = (n, n * channels); // n is the row length from here on
-    if transfer.len() % n != 0 {
-        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape})"), expected: (transfer.len() / n + 1) * n, got: transfer.len() });
-    }
-    let nv = transfer.len() / n;
-    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
-        return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape}) for triangle {t:?}"), expected: (t.iter().max().copied().unwrap_or(0) as usize + 1) * n, got: transfer.len() });
-    }
     let eval = ShEval::<f64>::new(l - 1, opts.cs_phase, false)?;
     let mut planes = vec![0.0f32; h * n * w];
     let mut coverage = vec![0.0f32; h * w];
@@ -154,14 +211,8 @@ pub fn trace_channels(
                     match bvh.intersect(camera.eye, d, f64::INFINITY) {
                         Some(hit) => {
                             hits += 1;
-                            let t = triangles[hit.triangle as usize];
                             let b = [1.0 - hit.u - hit.v, hit.u, hit.v];
-                            let a = &mut acc[x * n..(x + 1) * n];
-                            for j in 0..3 {
-                                let q = &transfer[t[j] as usize * n..(t[j] as usize + 1) * n];
-                                let bj = b[j] * inv;
-                                a.iter_mut().zip(q).for_each(|(a, q)| *a += bj * q);
-                            }
+                            lookup(hit.triangle, b, inv, &mut acc[x * n..(x + 1) * n]);
                         }
                         None if opts.background == Background::Light => {
                             miss_dirs.extend_from_slice(&d);

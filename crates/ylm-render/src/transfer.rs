@@ -291,6 +291,35 @@ pub struct TransferPlan {
     bvh: Bvh,
 }
 
+/// A point on the mesh's surface: triangle `triangle` of the mesh the plan was built from
+/// and the barycentric weights of its three corners (in the triangle's corner order), each
+/// ≥ 0 and summing to 1. The transfer there is baked from the interpolated position, the
+/// interpolated vertex normal (renormalised; the face normal where the interpolation
+/// cancels) and the interpolated albedo ([`TransferPlan::bake_points`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacePoint {
+    /// Index into the mesh's triangles, (F,).
+    pub triangle: u32,
+    /// Barycentric weights of the triangle's corners.
+    pub bary: [f64; 3],
+}
+
+/// Where a bake's rows are: the plan's vertices, or points on its surface.
+#[derive(Clone, Copy)]
+enum Sites<'a> {
+    Vertices,
+    Points(&'a [SurfacePoint]),
+}
+
+/// What a row is baked from: a position, a unit (or zero: no surface) normal, and the
+/// albedo of each channel.
+#[derive(Clone, Copy)]
+struct Site {
+    position: [f64; 3],
+    normal: [f64; 3],
+    albedo: [f64; MAX_CHANNELS],
+}
+
 /// `values` (k·C,) whose first k entries hold one value each: write value j into the C
 /// slots j·C..(j+1)·C (channel last). Backwards, so each value is read before its slots
 /// (j·C ≥ j) are written; nothing to do for C = 1.
@@ -306,6 +335,14 @@ fn spread_channels(values: &mut [f64], nc: usize) {
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 impl TransferPlan {
@@ -482,7 +519,132 @@ impl TransferPlan {
     /// (the rows of `range` are then incomplete).
     pub fn bake_range(&self, pass: Pass<'_>, range: Range<usize>, out: &mut [f64], ctl: &BakeControl<'_>) -> Result<(), RenderError> {
         let total = range.len();
-        self.run_pass(pass, range, out, ctl, 0, total)
+        self.run_pass(pass, Sites::Vertices, range, out, ctl, 0, total)
+    }
+
+    /// [`Self::bake_range`] at the surface points `points[range]` instead of vertices: rows
+    /// (range.len(), n) or (range.len(), n, C) (a glossy pass: (range.len(), n, n[, C])).
+    /// [`Pass::Bounce`] and [`Pass::GlossyInterreflected`] still gather a **per-vertex**
+    /// pass (V, n[, C]) at the ray hits, so a point's bounce is lit by the vertex passes.
+    ///
+    /// # Errors
+    /// As [`Self::bake_range`] (the range within `0..points.len()`), and
+    /// [`RenderError::InvalidArgument`] naming the first point whose triangle is past the
+    /// mesh's or whose barycentrics are not finite, ≥ 0 and of sum 1 (to 1e-9).
+    pub fn bake_points_range(
+        &self,
+        pass: Pass<'_>,
+        points: &[SurfacePoint],
+        range: Range<usize>,
+        out: &mut [f64],
+        ctl: &BakeControl<'_>,
+    ) -> Result<(), RenderError> {
+        self.check_points(points.get(range.clone()).unwrap_or(&[]), range.start)?;
+        let total = range.len();
+        self.run_pass(pass, Sites::Points(points), range, out, ctl, 0, total)
+    }
+
+    /// The transfer (P, n), or (P, n, C) for C > 1 channels, of one kind at surface points
+    /// (e.g. the texels of a [`crate::texels::TexelAtlas`]): the closed form at each
+    /// point's normal; its shadowed transfer; or, interreflected, its shadowed transfer plus
+    /// one gathering pass over the sum $\sum_{b < N_b} T^b$ of the per-vertex passes (the
+    /// bounces are linear in the pass they gather, so the sum of a point's $N_b$ bounces is
+    /// one bounce of that sum). The vertex passes are baked first.
+    ///
+    /// # Errors
+    /// As [`Self::bake_points_range`].
+    pub fn bake_points(&self, points: &[SurfacePoint], kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<f64>, RenderError> {
+        self.check_points(points, 0)?;
+        let (np, n) = (points.len(), self.row_len());
+        let sites = Sites::Points(points);
+        let mut out = vec![0.0; np * n];
+        match kind {
+            TransferKind::Unshadowed => self.run_pass(Pass::Unshadowed, sites, 0..np, &mut out, ctl, 0, np)?,
+            TransferKind::Shadowed | TransferKind::Interreflected { bounces: 0 } => self.run_pass(Pass::Shadowed, sites, 0..np, &mut out, ctl, 0, np)?,
+            TransferKind::Interreflected { bounces } => {
+                // vertex passes T^0..T^{N_b - 1} (the last bounce is not needed), then the points
+                let (gather, extra) = self.points_gather(bounces, ctl, 2 * np)?;
+                let total = extra + 2 * np;
+                self.run_pass(Pass::Shadowed, sites, 0..np, &mut out, ctl, extra, total)?;
+                let mut bounce = vec![0.0; np * n];
+                self.run_pass(Pass::Bounce { previous: &gather }, sites, 0..np, &mut bounce, ctl, extra + np, total)?;
+                out.iter_mut().zip(&bounce).for_each(|(t, b)| *t += b);
+            }
+        }
+        Ok(out)
+    }
+
+    /// The per-vertex sum $\sum_{b < N_b} T^b$ that a point's bounces gather
+    /// ([`Self::bake_points`]), (V, n[, C]), and the vertex rows baked for it; progress
+    /// counts `later` more rows to follow.
+    fn points_gather(&self, bounces: usize, ctl: &BakeControl<'_>, later: usize) -> Result<(Vec<f64>, usize), RenderError> {
+        let nv = self.n_vertices();
+        let kind = if bounces <= 1 { TransferKind::Shadowed } else { TransferKind::Interreflected { bounces: bounces - 1 } };
+        let passes = self.diffuse_passes(kind, ctl, later)?;
+        Ok((sum_passes(&passes), nv * passes.len()))
+    }
+
+    /// Check `points` (the first at index `first` of the caller's array, for messages).
+    fn check_points(&self, points: &[SurfacePoint], first: usize) -> Result<(), RenderError> {
+        let nf = self.triangles.len();
+        for (k, p) in points.iter().enumerate() {
+            let b = p.bary;
+            let ok_b = b.iter().all(|x| x.is_finite() && *x >= 0.0) && (b[0] + b[1] + b[2] - 1.0).abs() <= 1e-9;
+            if p.triangle as usize >= nf || !ok_b {
+                return Err(RenderError::InvalidArgument {
+                    name: "points",
+                    message: format!(
+                        "point {} has triangle {} and barycentrics {:?}; expected a triangle below {nf} and weights >= 0 summing to 1",
+                        first + k,
+                        p.triangle,
+                        b
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The site of row `k` of `sites`.
+    fn site(&self, sites: Sites<'_>, k: usize) -> Site {
+        let nc = self.channels;
+        let mut albedo = [0.0; MAX_CHANNELS];
+        match sites {
+            Sites::Vertices => {
+                albedo[..nc].copy_from_slice(&self.albedo[k * nc..(k + 1) * nc]);
+                Site { position: self.positions[k], normal: self.normals[k], albedo }
+            }
+            Sites::Points(points) => {
+                let SurfacePoint { triangle, bary } = points[k];
+                let t = self.triangles[triangle as usize];
+                let (mut position, mut normal) = ([0.0; 3], [0.0; 3]);
+                for (c, &v) in t.iter().enumerate() {
+                    let v = v as usize;
+                    for a in 0..3 {
+                        position[a] += bary[c] * self.positions[v][a];
+                        normal[a] += bary[c] * self.normals[v][a];
+                    }
+                    for ch in 0..nc {
+                        albedo[ch] += bary[c] * self.albedo[v * nc + ch];
+                    }
+                }
+                let len = dot(normal, normal).sqrt();
+                let normal = if len > 1e-9 {
+                    normal.map(|x| x / len)
+                } else {
+                    // the corners' normals cancel (or are zero): the face's own
+                    let [a, b, c] = t.map(|i| self.positions[i as usize]);
+                    let g = cross(sub(b, a), sub(c, a));
+                    let gl = dot(g, g).sqrt();
+                    if gl > 0.0 {
+                        g.map(|x| x / gl)
+                    } else {
+                        [0.0; 3]
+                    }
+                };
+                Site { position, normal, albedo }
+            }
+        }
     }
 
     /// The whole transfer (V, n), or (V, n, C) for C > 1 channels, of one kind (the sum of [`Self::bake_passes`]).
@@ -501,14 +663,14 @@ impl TransferPlan {
         self.diffuse_passes(kind, ctl, 0)
     }
 
-    /// [`Self::bake_passes`], reporting progress out of `extra` more passes to follow.
-    fn diffuse_passes(&self, kind: TransferKind, ctl: &BakeControl<'_>, extra: usize) -> Result<Vec<Vec<f64>>, RenderError> {
+    /// [`Self::bake_passes`], reporting progress out of `later` more rows to follow.
+    fn diffuse_passes(&self, kind: TransferKind, ctl: &BakeControl<'_>, later: usize) -> Result<Vec<Vec<f64>>, RenderError> {
         let (nv, n) = (self.n_vertices(), self.row_len());
         let n_passes = match kind {
             TransferKind::Unshadowed | TransferKind::Shadowed => 1,
             TransferKind::Interreflected { bounces } => 1 + bounces,
         };
-        let total = nv * (n_passes + extra);
+        let total = nv * n_passes + later;
         let mut passes: Vec<Vec<f64>> = Vec::with_capacity(n_passes);
         for k in 0..n_passes {
             let mut out = vec![0.0; nv * n];
@@ -517,7 +679,7 @@ impl TransferPlan {
                 (_, 0) => Pass::Shadowed,
                 _ => Pass::Bounce { previous: &passes[k - 1] },
             };
-            self.run_pass(pass, 0..nv, &mut out, ctl, k * nv, total)?;
+            self.run_pass(pass, Sites::Vertices, 0..nv, &mut out, ctl, k * nv, total)?;
             passes.push(out);
         }
         Ok(passes)
@@ -533,21 +695,23 @@ impl TransferPlan {
         let nv = self.n_vertices();
         let mut out = vec![0.0; nv * self.glossy_row_len()];
         match kind {
-            TransferKind::Unshadowed => self.run_pass(Pass::GlossyUnshadowed, 0..nv, &mut out, ctl, 0, nv)?,
-            TransferKind::Shadowed => self.run_pass(Pass::GlossyShadowed, 0..nv, &mut out, ctl, 0, nv)?,
+            TransferKind::Unshadowed => self.run_pass(Pass::GlossyUnshadowed, Sites::Vertices, 0..nv, &mut out, ctl, 0, nv)?,
+            TransferKind::Shadowed => self.run_pass(Pass::GlossyShadowed, Sites::Vertices, 0..nv, &mut out, ctl, 0, nv)?,
             TransferKind::Interreflected { bounces } => {
                 // the diffuse total, exactly as `bake` sums it, then the glossy pass
-                let diffuse = sum_passes(&self.diffuse_passes(kind, ctl, 1)?);
+                let diffuse = sum_passes(&self.diffuse_passes(kind, ctl, nv)?);
                 let total = nv * (bounces + 2);
-                self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
+                self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, Sites::Vertices, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
             }
         }
         Ok(out)
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn run_pass(
         &self,
         pass: Pass<'_>,
+        sites: Sites<'_>,
         range: Range<usize>,
         out: &mut [f64],
         ctl: &BakeControl<'_>,
@@ -555,10 +719,14 @@ impl TransferPlan {
         total: usize,
     ) -> Result<(), RenderError> {
         let (nv, n) = (self.n_vertices(), self.pass_row_len(&pass));
-        if range.start > range.end || range.end > nv {
+        let n_sites = match sites {
+            Sites::Vertices => nv,
+            Sites::Points(p) => p.len(),
+        };
+        if range.start > range.end || range.end > n_sites {
             return Err(RenderError::InvalidArgument {
                 name: "range",
-                message: format!("{}..{}; expected a range within 0..{nv}", range.start, range.end),
+                message: format!("{}..{}; expected a range within 0..{n_sites}", range.start, range.end),
             });
         }
         if out.len() != range.len() * n {
@@ -582,19 +750,20 @@ impl TransferPlan {
                 return Err(RenderError::Cancelled);
             }
             let first = range.start + c * CHUNK;
+            let chunk: Vec<Site> = (first..first + rows.len() / n).map(|k| self.site(sites, k)).collect();
             match pass {
-                Pass::Unshadowed => self.unshadowed_rows(first, rows)?,
+                Pass::Unshadowed => self.unshadowed_rows(&chunk, rows)?,
                 _ => {
-                    for (k, row) in rows.chunks_exact_mut(n).enumerate() {
+                    for (k, (row, site)) in rows.chunks_exact_mut(n).zip(&chunk).enumerate() {
                         if k % 16 == 15 && cancelled() {
                             return Err(RenderError::Cancelled);
                         }
                         match pass {
-                            Pass::Bounce { previous } => self.bounce_row(first + k, previous, row),
-                            Pass::GlossyUnshadowed => self.glossy_unshadowed_row(first + k, row)?,
-                            Pass::GlossyShadowed => self.glossy_shadowed_row(first + k, row),
-                            Pass::GlossyInterreflected { diffuse } => self.glossy_interreflected_row(first + k, diffuse, row),
-                            _ => self.shadowed_row(first + k, row),
+                            Pass::Bounce { previous } => self.bounce_row(site, previous, row),
+                            Pass::GlossyUnshadowed => self.glossy_unshadowed_row(site, row)?,
+                            Pass::GlossyShadowed => self.glossy_shadowed_row(site, row),
+                            Pass::GlossyInterreflected { diffuse } => self.glossy_interreflected_row(site, diffuse, row),
+                            _ => self.shadowed_row(site, row),
                         }
                     }
                 }
@@ -616,21 +785,19 @@ impl TransferPlan {
         }
     }
 
-    /// $T^U$ for the vertices `first..` filling `rows` (k, n) or (k, n, C).
-    fn unshadowed_rows(&self, first: usize, rows: &mut [f64]) -> Result<(), RenderError> {
+    /// $T^U$ at `sites` (k,) filling `rows` (k, n) or (k, n, C).
+    fn unshadowed_rows(&self, sites: &[Site], rows: &mut [f64]) -> Result<(), RenderError> {
         let (n, nc) = (self.n(), self.channels);
-        let count = rows.len() / (n * nc);
-        let normals = &self.normals[first..first + count];
+        let count = sites.len();
         // Zero normals (unused vertices) get +z for the evaluation, then a zero row.
         let xyz: Vec<f64> =
-            normals.iter().flat_map(|v| if dot(*v, *v) > 0.0 { *v } else { [0.0, 0.0, 1.0] }).collect();
+            sites.iter().flat_map(|s| if dot(s.normal, s.normal) > 0.0 { s.normal } else { [0.0, 0.0, 1.0] }).collect();
         self.eval.eval_xyz_into(&xyz, &mut rows[..count * n], None, Threads::Count(1))?;
         spread_channels(rows, nc);
-        for (k, row) in rows.chunks_exact_mut(n * nc).enumerate() {
-            let v = first + k;
-            let nz = dot(self.normals[v], self.normals[v]) > 0.0;
+        for (row, site) in rows.chunks_exact_mut(n * nc).zip(sites) {
+            let nz = dot(site.normal, site.normal) > 0.0;
             for c in 0..nc {
-                let s = if nz { self.albedo[v * nc + c] / PI } else { 0.0 };
+                let s = if nz { site.albedo[c] / PI } else { 0.0 };
                 for l in 0..=self.l_max {
                     let a = s * self.a_hat[l];
                     (l * l..(l + 1) * (l + 1)).for_each(|i| row[i * nc + c] *= a);
@@ -650,24 +817,24 @@ impl TransferPlan {
     }
 
     /// Multiply the row (n, C) by $(\rho_{v,c}/\pi)(4\pi/N) = 4\rho_{v,c}/N$, channel by channel.
-    fn scale_row(&self, v: usize, row: &mut [f64]) {
+    fn scale_row(&self, site: &Site, row: &mut [f64]) {
         let nc = self.channels;
         let n_samples = self.samples.len() as f64;
         let mut scale = [0.0; MAX_CHANNELS];
-        scale.iter_mut().zip(&self.albedo[v * nc..(v + 1) * nc]).for_each(|(s, r)| *s = 4.0 * r / n_samples);
+        scale.iter_mut().zip(&site.albedo[..nc]).for_each(|(s, r)| *s = 4.0 * r / n_samples);
         for r in row.chunks_exact_mut(nc) {
             r.iter_mut().zip(&scale).for_each(|(r, s)| *r *= s);
         }
     }
 
-    /// Ray origin and normal of vertex `v`, or `None` for a zero normal.
+    /// Ray origin and normal of a site, or `None` for a zero normal.
     #[inline]
-    fn origin(&self, v: usize) -> Option<([f64; 3], [f64; 3])> {
-        let nrm = self.normals[v];
+    fn origin(&self, site: &Site) -> Option<([f64; 3], [f64; 3])> {
+        let nrm = site.normal;
         if dot(nrm, nrm) == 0.0 {
             return None;
         }
-        let p = self.positions[v];
+        let p = site.position;
         Some(([0, 1, 2].map(|c| p[c] + self.epsilon * nrm[c]), nrm))
     }
 
@@ -690,10 +857,10 @@ impl TransferPlan {
         visible
     }
 
-    /// $T^S$ of vertex `v` into `row` (n,) or (n, C).
-    fn shadowed_row(&self, v: usize, row: &mut [f64]) {
+    /// $T^S$ at `site` into `row` (n,) or (n, C).
+    fn shadowed_row(&self, site: &Site, row: &mut [f64]) {
         row.fill(0.0);
-        let Some((o, nrm)) = self.origin(v) else { return };
+        let Some((o, nrm)) = self.origin(site) else { return };
         let n = self.n();
         // Visibility first, then the sum in sample order.
         let visible = self.visibility(o, nrm);
@@ -707,14 +874,14 @@ impl TransferPlan {
         }
         // The visibility integral is the same for every channel; the albedo scales it.
         spread_channels(row, self.channels);
-        self.scale_row(v, row);
+        self.scale_row(site, row);
     }
 
-    /// $T^{b+1}$ of vertex `v` from the previous pass into `row` (n,) or (n, C): each
+    /// $T^{b+1}$ at `site` from the previous pass into `row` (n,) or (n, C): each
     /// channel gathers its own previous pass (the bounces mix albedos channel by channel).
-    fn bounce_row(&self, v: usize, previous: &[f64], row: &mut [f64]) {
+    fn bounce_row(&self, site: &Site, previous: &[f64], row: &mut [f64]) {
         row.fill(0.0);
-        let Some((o, nrm)) = self.origin(v) else { return };
+        let Some((o, nrm)) = self.origin(site) else { return };
         let n = row.len();
         for w in &self.samples {
             let h = dot(nrm, *w);
@@ -729,7 +896,7 @@ impl TransferPlan {
                 row.iter_mut().zip(q).for_each(|(r, q)| *r += wk * q);
             }
         }
-        self.scale_row(v, row);
+        self.scale_row(site, row);
     }
 
     /// The closest hit of the ray from `o` along `w`: a miss, the front of a triangle
@@ -749,12 +916,12 @@ impl TransferPlan {
         }
     }
 
-    /// $M^U$ of vertex `v` into `row` (n, n) or (n, n, C): the hemisphere quadrature turned
+    /// $M^U$ at `site` into `row` (n, n) or (n, n, C): the hemisphere quadrature turned
     /// to the normal (any tangent frame: the hemisphere is symmetric about its axis and the
     /// quadrature exact).
-    fn glossy_unshadowed_row(&self, v: usize, row: &mut [f64]) -> Result<(), RenderError> {
+    fn glossy_unshadowed_row(&self, site: &Site, row: &mut [f64]) -> Result<(), RenderError> {
         row.fill(0.0);
-        let nrm = self.normals[v];
+        let nrm = site.normal;
         if dot(nrm, nrm) == 0.0 {
             return Ok(());
         }
@@ -772,10 +939,10 @@ impl TransferPlan {
         Ok(())
     }
 
-    /// $M^S$ of vertex `v` into `row` (n, n) or (n, n, C).
-    fn glossy_shadowed_row(&self, v: usize, row: &mut [f64]) {
+    /// $M^S$ at `site` into `row` (n, n) or (n, n, C).
+    fn glossy_shadowed_row(&self, site: &Site, row: &mut [f64]) {
         row.fill(0.0);
-        let Some((o, nrm)) = self.origin(v) else { return };
+        let Some((o, nrm)) = self.origin(site) else { return };
         let n = self.n();
         let w = 4.0 * PI / self.samples.len() as f64;
         let visible = self.visibility(o, nrm);
@@ -786,13 +953,13 @@ impl TransferPlan {
         spread_channels(row, self.channels);
     }
 
-    /// $M^S + M^B$ of vertex `v` from the diffuse transfer `diffuse` (V, n·C) into `row`
+    /// $M^S + M^B$ at `site` from the diffuse transfer `diffuse` (V, n·C) into `row`
     /// (n, n) or (n, n, C). The unoccluded samples are those of [`Self::glossy_shadowed_row`]
     /// (a closest-hit miss is an any-hit miss), summed in the same order, so with a zero
     /// `diffuse` the two rows are equal bit for bit.
-    fn glossy_interreflected_row(&self, v: usize, diffuse: &[f64], row: &mut [f64]) {
+    fn glossy_interreflected_row(&self, site: &Site, diffuse: &[f64], row: &mut [f64]) {
         row.fill(0.0);
-        let Some((o, nrm)) = self.origin(v) else { return };
+        let Some((o, nrm)) = self.origin(site) else { return };
         let (n, nc) = (self.n(), self.row_len());
         let w = 4.0 * PI / self.samples.len() as f64;
         // (n, n·C): the bounce part, y_i(ω_s) times the hit point's diffuse row

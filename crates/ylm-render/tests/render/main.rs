@@ -8,4 +8,5 @@ mod glossy;
 mod common;
 mod reference;
 mod shading;
+mod texels;
 mod transfer;
