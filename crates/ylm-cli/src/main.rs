@@ -184,6 +184,15 @@ enum Command {
         /// shadowing (and, interreflected, the diffuse light of the surfaces around it).
         #[arg(long)]
         glossy: bool,
+        /// Also bake the transfer per texel of a W×H atlas (or N×N for one number) over the
+        /// mesh's texture coordinates (OBJ vt, PLY u v, glTF TEXCOORD_0): npz member
+        /// `texel_transfer`, which `ylm render` then shades per pixel.
+        #[arg(long, value_parser = prt::parse_texels)]
+        texels: Option<(usize, usize)>,
+        /// Gutter around each UV chart, in texels, baked at the chart's closest point so
+        /// bilinear lookups at chart borders stay on the surface.
+        #[arg(long, default_value_t = 2)]
+        texel_padding: usize,
         /// Rays (Fibonacci sphere directions) per vertex; about half face the surface.
         #[arg(long, default_value_t = 1024)]
         rays: usize,
@@ -275,6 +284,10 @@ enum Command {
         /// at low l_max only broad lobes are resolved.
         #[arg(long, default_value_t = 8.0, allow_hyphen_values = true)]
         shininess: f64,
+        /// Shade the per-vertex transfer even when the npz has per-texel transfer
+        /// (`ylm prt --texels`).
+        #[arg(long)]
+        per_vertex: bool,
         /// Output image: .png (tone-mapped), .exr, .pfm or .hdr (linear). Sequences get _000, _001, ...
         #[arg(short, long, default_value = "render.png")]
         output: PathBuf,
@@ -327,12 +340,14 @@ fn main() -> ExitCode {
             &output,
         ),
         Command::Convert { input, to, from, truncate, output } => convert::run(&input, &to, from.as_deref(), truncate, &output),
-        Command::Prt { mesh, l_max, mode, bounces, glossy, rays, albedo, mesh_colours, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
+        Command::Prt { mesh, l_max, mode, bounces, glossy, texels, texel_padding, rays, albedo, mesh_colours, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
             &mesh,
             &prt::Options {
                 l_max,
                 mode,
                 glossy,
+                texels,
+                texel_padding,
                 mesh_colours: mesh_colours.parse().expect("clap checked the value"),
                 bounces,
                 rays,
@@ -348,7 +363,7 @@ fn main() -> ExitCode {
             },
             &output,
         ),
-        Command::Render { mesh, transfer, light, rotate, turntable, azimuth, elevation, fov, size, supersample, exposure, background, specular, shininess, output } => {
+        Command::Render { mesh, transfer, light, rotate, turntable, azimuth, elevation, fov, size, supersample, exposure, background, specular, shininess, per_vertex, output } => {
             (|| {
                 let opts = render::Options {
                     transfer,
@@ -367,6 +382,7 @@ fn main() -> ExitCode {
                     },
                     specular,
                     shininess,
+                    per_vertex,
                 };
                 render::run(&mesh, &opts, &output)
             })()

@@ -9,6 +9,8 @@
 //! | `normals` | (V, 3) `f64` | unit vertex normals used (zero for unused vertices) |
 //! | `triangles` | (F, 3) `i64` | the triangles baked (degenerate ones removed) |
 //! | `glossy` | (V, n, n) or (V, n, n, C) `f64`, with `--glossy` only | $M_{v,ij}$: transferred incident radiance $L'_v = M_v L$ (row i of $L'$, column j of $L$), for glossy shading; no albedo (`ylm_render::transfer`, "Glossy transfer matrices") |
+//! | `texel_transfer` | (H, W, n) or (H, W, n, C) `f32`, with `--texels` only | the same transfer per texel of a W × H atlas over the mesh's UV layout (row 0 at v = 1; `ylm_render::texels`), zeros at empty texels |
+//! | `texel_coverage` | (H, W) `i64`, with `--texels` only | 0 empty, 1 gutter (baked at the chart's closest point), 2 inside a triangle |
 //! | `albedo` | (V,) or (V, C) `f64` | diffuse albedo per vertex (and channel) |
 //! | `l_max` | () `i64` | |
 //! | `conventions` | () str | JSON, the `coefficients.json` "conventions" keys plus the bake's settings |
@@ -144,6 +146,19 @@ pub fn parse_albedo(s: &str) -> Result<AlbedoArg, String> {
     Ok(AlbedoArg::Values(v))
 }
 
+/// Parse `--texels`: `N` (an N × N atlas) or `WxH`, each in 1..=16384.
+pub fn parse_texels(s: &str) -> Result<(usize, usize), String> {
+    let p = |v: &str| v.trim().parse::<usize>().ok().filter(|&v| (1..=16384).contains(&v));
+    let (w, h) = match s.split_once(['x', 'X']) {
+        Some((w, h)) => (p(w), p(h)),
+        None => (p(s), p(s)),
+    };
+    match (w, h) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!("{s:?}: expected N or WIDTHxHEIGHT texels, each in 1..=16384 (e.g. 512 or 1024x512)")),
+    }
+}
+
 /// Settings of one bake.
 pub struct Options {
     pub l_max: usize,
@@ -164,6 +179,10 @@ pub struct Options {
     pub progress: bool,
     pub restart: bool,
     pub checkpoint_every: f64,
+    /// Also bake per-texel transfer on a (W, H) atlas over the mesh's UV layout.
+    pub texels: Option<(usize, usize)>,
+    /// Gutter of the atlas, in texels.
+    pub texel_padding: usize,
     /// Testing hook: behave as if Ctrl-C arrived once this many vertex rows are done.
     pub interrupt_after: Option<usize>,
 }
@@ -306,9 +325,17 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         Mode::Interreflected => 1 + opts.bounces,
         _ => 1,
     };
-    let n_passes = n_diffuse + usize::from(opts.glossy);
-    // values per vertex row of pass k: the glossy pass (the last) holds (n_sh, n) matrices
-    let row_of = |k: usize| if k == n_diffuse { n_sh * n } else { n };
+    let n_vertex_passes = n_diffuse + usize::from(opts.glossy);
+    // the texel passes: shadowed (or unshadowed), and interreflected one bounce gathering the
+    // vertex passes before the last
+    let n_texel_passes = match (opts.texels, opts.mode) {
+        (None, _) => 0,
+        (Some(_), Mode::Interreflected) => 2,
+        (Some(_), _) => 1,
+    };
+    let n_passes = n_vertex_passes + n_texel_passes;
+    // values per row of pass k: the glossy pass holds (n_sh, n) matrices
+    let row_of = |k: usize| if opts.glossy && k == n_diffuse { n_sh * n } else { n };
     // every pass is kept until the end (V, n each), plus the current one and the total (and
     // the glossy pass with its diffuse sum): checked before anything is allocated
     let glossy_vals = if opts.glossy { (n_sh as u128) * 2 + 1 } else { 0 };
@@ -316,11 +343,31 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     if bytes > 64 << 30 {
         return Err(format!("{nv} vertices × {n} values × {n_passes} passes needs {:.1} GiB; expected at most 64 GiB (lower --l-max)", bytes as f64 / (1u64 << 30) as f64));
     }
+    let atlas = match opts.texels {
+        None => None,
+        Some((w, h)) => {
+            let a = ylm_render::TexelAtlas::new(&mesh, w, h, opts.texel_padding).map_err(|e| format!("--texels: {}: {e}", mesh_path.display()))?;
+            if a.overlapping() > 0 {
+                eprintln!("ylm: warning: {} texel centres lie inside more than one triangle (overlapping UV charts); the first triangle holds each", a.overlapping());
+            }
+            if a.degenerate_uv() > 0 {
+                eprintln!("ylm: warning: {} triangles have no area in the UV layout and cover no texel", a.degenerate_uv());
+            }
+            let tb = (a.points().len() as u128) * (n as u128) * 8 * 4;
+            if bytes + tb > 64 << 30 {
+                return Err(format!("--texels {w}x{h}: {} texels × {n} values needs {:.1} GiB more; expected at most 64 GiB in all (fewer texels or a lower --l-max)", a.points().len(), tb as f64 / (1u64 << 30) as f64));
+            }
+            Some(a)
+        }
+    };
+    let n_points = atlas.as_ref().map_or(0, |a| a.points().len());
+    // rows of pass k: the vertices, or the texels' points
+    let rows_of = |k: usize| if k < n_vertex_passes { nv } else { n_points };
     let topts = TransferOptions { l_max: opts.l_max, cs_phase: opts.cs_phase, n_samples: opts.rays, offset: opts.offset, albedo: albedo.albedo() };
     let plan = TransferPlan::new(&mesh, &topts).map_err(|e| e.to_string())?;
     let t_plan = t0.elapsed().as_secs_f64();
     let key = format!(
-        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {} offset {:e} glossy {}",
+        "mesh {:016x} l_max {} cs {} mode {} bounces {} rays {} albedo {} offset {:e} glossy {} texels {:?} padding {}",
         fingerprint(&[&f64_bytes(&mesh.positions), &mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>(), &f64_bytes(plan.normals())]),
         opts.l_max,
         opts.cs_phase,
@@ -329,7 +376,9 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         if opts.mode == Mode::Unshadowed { 0 } else { opts.rays },
         albedo.key(),
         opts.offset,
-        opts.glossy
+        opts.glossy,
+        opts.texels,
+        if opts.texels.is_some() { opts.texel_padding } else { 0 }
     );
     let ck_path = checkpoint_path(output);
     let mut ck = Checkpoint { key: key.clone(), passes: Vec::new(), current: Vec::new() };
@@ -347,24 +396,27 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 ));
             }
             let k = old.passes.len();
-            if k >= n_passes || old.passes.iter().enumerate().any(|(j, p)| p.len() != nv * row_of(j)) || old.current.len() > nv * row_of(k) || old.current.len() % row_of(k) != 0 {
+            if k >= n_passes || old.passes.iter().enumerate().any(|(j, p)| p.len() != rows_of(j) * row_of(j)) || old.current.len() > rows_of(k) * row_of(k) || old.current.len() % row_of(k) != 0 {
                 return Err(format!("{} does not fit this bake; remove it or pass --restart", ck_path.display()));
             }
             ck = old;
             eprintln!(
-                "ylm: resuming from {}: {} of {n_passes} pass(es) done, {} of {nv} vertices of the next",
+                "ylm: resuming from {}: {} of {n_passes} pass(es) done, {} of {} rows of the next",
                 ck_path.display(),
                 ck.passes.len(),
-                ck.current.len() / row_of(ck.passes.len())
+                ck.current.len() / row_of(ck.passes.len()),
+                rows_of(ck.passes.len())
             );
         }
     }
     install_ctrlc();
-    let total = nv * n_passes;
+    let total: usize = (0..n_passes).map(rows_of).sum();
+    // rows of the passes before pass k
+    let rows_before = |k: usize| (0..k).map(rows_of).sum::<usize>();
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>22} [{bar:40}] {pos}/{len} vertex passes, {per_sec}, eta {eta}")
+            indicatif::ProgressStyle::with_template("{msg:>22} [{bar:40}] {pos}/{len} rows (vertices or texels × passes), {per_sec}, eta {eta}")
                 .expect("valid template")
                 .progress_chars("=> "),
         );
@@ -380,22 +432,28 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let segment = (ylm_render::transfer::CHUNK * opts.threads.resolve() * 8).max(nv / 100).max(1);
     // the diffuse total the glossy interreflected pass gathers, summed once it is needed
     let mut diffuse_total: Option<Vec<f64>> = None;
+    // what the texels' bounce gathers: the vertex passes before the last, summed
+    let mut texel_gather: Option<Vec<f64>> = None;
     while ck.passes.len() < n_passes {
         let k = ck.passes.len();
-        let n = row_of(k);
+        let (n, rows) = (row_of(k), rows_of(k));
+        let texel_pass = k >= n_vertex_passes;
         if let Some(b) = &bar {
-            let what = if k == n_diffuse { "glossy" } else if k == 0 { opts.mode.name() } else { "bounce" };
+            let what = if texel_pass { "texels" } else if opts.glossy && k == n_diffuse { "glossy" } else if k == 0 { opts.mode.name() } else { "bounce" };
             b.set_message(format!("pass {}/{n_passes} {what}", k + 1));
-            b.set_position((k * nv + ck.current.len() / n) as u64);
+            b.set_position((rows_before(k) + ck.current.len() / n) as u64);
         }
-        if k == n_diffuse && opts.mode == Mode::Interreflected && diffuse_total.is_none() {
+        if opts.glossy && k == n_diffuse && opts.mode == Mode::Interreflected && diffuse_total.is_none() {
             diffuse_total = Some(sum_passes(&ck.passes[..n_diffuse]));
         }
-        while ck.current.len() < nv * n {
+        if texel_pass && k == n_vertex_passes + 1 && texel_gather.is_none() {
+            texel_gather = Some(sum_passes(&ck.passes[..n_diffuse - 1]));
+        }
+        while ck.current.len() < rows * n {
             let start = ck.current.len() / n;
-            let end = (start + segment).min(nv);
+            let end = (start + segment).min(rows);
             let mut out = vec![0.0; (end - start) * n];
-            let base = k * nv + start;
+            let base = rows_before(k) + start;
             done_rows.store(base, Ordering::Relaxed);
             let progress = |d: usize, _t: usize| {
                 let now = base + d;
@@ -411,6 +469,9 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 }
             };
             let pass = match (opts.mode, k) {
+                (Mode::Unshadowed, k) if k >= n_vertex_passes => Pass::Unshadowed,
+                (_, k) if k == n_vertex_passes => Pass::Shadowed,
+                (_, k) if k > n_vertex_passes => Pass::Bounce { previous: texel_gather.as_deref().expect("summed above") },
                 (Mode::Unshadowed, k) if k == n_diffuse => Pass::GlossyUnshadowed,
                 (Mode::Shadowed, k) if k == n_diffuse => Pass::GlossyShadowed,
                 (Mode::Interreflected, k) if k == n_diffuse => Pass::GlossyInterreflected { diffuse: diffuse_total.as_deref().expect("summed above") },
@@ -419,7 +480,13 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 _ => Pass::Bounce { previous: &ck.passes[k - 1] },
             };
             let ctl = BakeControl { threads: opts.threads, progress: Some(&progress), cancel: Some(&cancel) };
-            let r = if INTERRUPTED.load(Ordering::SeqCst) { Err(ylm_render::RenderError::Cancelled) } else { plan.bake_range(pass, start..end, &mut out, &ctl) };
+            let r = if INTERRUPTED.load(Ordering::SeqCst) {
+                Err(ylm_render::RenderError::Cancelled)
+            } else if let (true, Some(a)) = (texel_pass, &atlas) {
+                plan.bake_points_range(pass, a.points(), start..end, &mut out, &ctl)
+            } else {
+                plan.bake_range(pass, start..end, &mut out, &ctl)
+            };
             match r {
                 Ok(()) => ck.current.extend_from_slice(&out),
                 Err(ylm_render::RenderError::Cancelled) => {
@@ -427,16 +494,16 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                         b.abandon();
                     }
                     write_atomic(&ck_path, &ck.encode())?;
-                    let done = ck.passes.len() * nv + ck.current.len() / row_of(ck.passes.len());
+                    let done = rows_before(ck.passes.len()) + ck.current.len() / row_of(ck.passes.len());
                     return Err(format!(
-                        "interrupted: {done} of {total} vertex passes saved in {}; run the same command again to resume. {} was not written",
+                        "interrupted: {done} of {total} rows saved in {}; run the same command again to resume. {} was not written",
                         ck_path.display(),
                         output.display()
                     ));
                 }
                 Err(e) => return Err(e.to_string()),
             }
-            if opts.checkpoint_every >= 0.0 && last_save.elapsed() >= save_every && ck.current.len() < nv * n {
+            if opts.checkpoint_every >= 0.0 && last_save.elapsed() >= save_every && ck.current.len() < rows * n {
                 write_atomic(&ck_path, &ck.encode())?;
                 last_save = Instant::now();
             }
@@ -452,6 +519,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         b.finish_and_clear();
     }
     let t_bake = t_bake.elapsed().as_secs_f64();
+    let texel_passes = ck.passes.split_off(n_vertex_passes);
     let glossy = if opts.glossy { ck.passes.pop() } else { None };
     // the diffuse total: already summed for an interreflected glossy pass
     let transfer = diffuse_total.take().unwrap_or_else(|| sum_passes(&ck.passes));
@@ -465,6 +533,13 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         let g_shape = if channels == 1 { vec![nv, n_sh, n_sh] } else { vec![nv, n_sh, n_sh, channels] };
         npz.add("glossy", &g_shape, g).map_err(e)?;
     }
+    if let Some(a) = &atlas {
+        let (w, h) = (a.width(), a.height());
+        let values = a.image(&sum_passes(&texel_passes), n).map_err(|e| e.to_string())?;
+        let shape = if channels == 1 { vec![h, w, n_sh] } else { vec![h, w, n_sh, channels] };
+        npz.add("texel_transfer", &shape, &values).map_err(e)?;
+        npz.add("texel_coverage", &[h, w], &a.coverage().iter().map(|&c| c as i64).collect::<Vec<i64>>()).map_err(e)?;
+    }
     npz.add("vertices", &[nv, 3], &mesh.positions.iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("normals", &[nv, 3], &plan.normals().iter().flatten().copied().collect::<Vec<f64>>()).map_err(e)?;
     npz.add("triangles", &[mesh.n_triangles(), 3], &tris).map_err(e)?;
@@ -475,7 +550,7 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     if ck_path.exists() {
         std::fs::remove_file(&ck_path).map_err(|e| format!("cannot remove {}: {e}", ck_path.display()))?;
     }
-    let rays = if opts.mode == Mode::Unshadowed { 0 } else { nv * opts.rays * n_passes };
+    let rays = if opts.mode == Mode::Unshadowed { 0 } else { total * opts.rays };
     println!(
         "{nv} vertices, {} triangles, l_max = {} ({n_sh} coefficients{}), {} transfer{}{}: plan {t_plan:.2} s, bake {t_bake:.2} s{}",
         mesh.n_triangles(),
@@ -483,7 +558,11 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         if channels > 1 { format!(" × {channels} channels") } else { String::new() },
         opts.mode.name(),
         if opts.mode == Mode::Interreflected { format!(" ({} bounces)", opts.bounces) } else { String::new() },
-        if opts.glossy { " and glossy transfer matrices" } else { "" },
+        match (&atlas, opts.glossy) {
+            (Some(a), g) => format!("{} and per-texel transfer ({}×{} atlas, {} texels baked)", if g { ", glossy transfer matrices" } else { "" }, a.width(), a.height(), a.points().len()),
+            (None, true) => " and glossy transfer matrices".to_string(),
+            (None, false) => String::new(),
+        },
         if rays > 0 { format!(" ({:.2} M sample directions/s; those below the tangent plane, about half, cast no ray)", rays as f64 / t_bake.max(1e-9) / 1e6) } else { String::new() }
     );
     println!("wrote {}", output.display());
@@ -515,6 +594,13 @@ fn conventions(opts: &Options, plan: &TransferPlan, albedo: &AlbedoRows) -> Map<
     c.insert("channels".into(), json!(albedo.channels()));
     // `glossy` (V, n, n[, C]) maps the light to the transferred incident radiance (no albedo)
     c.insert("glossy".into(), json!(opts.glossy));
+    if let Some((w, h)) = opts.texels {
+        // `texel_transfer` (H, W, n[, C]): the atlas over the mesh's texture coordinates
+        c.insert(
+            "texels".into(),
+            json!({"width": w, "height": h, "padding": opts.texel_padding, "uv": "(0, 0) the lower-left corner, v up; row 0 of texel_transfer at v = 1; texel (x, y) centred at u = (x + 0.5)/W, v = 1 - (y + 0.5)/H", "lookup": "bilinear, clamped to the edge"}),
+        );
+    }
     if matches!(albedo, AlbedoRows::Mesh(_)) {
         // how the file's colour values were read (`--mesh-colours`)
         c.insert("mesh_colours".into(), json!(opts.mesh_colours.name()));

@@ -35,6 +35,8 @@ pub struct Transfer {
     pub transfer: Vec<f64>,
     /// `glossy` (V, n, n) or (V, n, n, C), when baked with `ylm prt --glossy`
     pub glossy: Option<Vec<f64>>,
+    /// `texel_transfer` (H, W, n[, C]), when baked with `ylm prt --texels`
+    pub texels: Option<ylm_render::TexelTransfer>,
     /// (V, 3): the normals the bake used (for the reflected view direction)
     pub normals: Vec<[f64; 3]>,
     /// (V, 3)
@@ -95,6 +97,26 @@ impl Transfer {
                 Some(f64s(g, "glossy")?)
             }
         };
+        let texels = match npz.get("texel_transfer") {
+            None => None,
+            Some(a) => {
+                let ok = match a.shape[..] {
+                    [_, _, k] => k == n && channels == 1,
+                    [_, _, k, c] => k == n && c == channels && channels > 1,
+                    _ => false,
+                };
+                if !ok || a.shape[0] == 0 || a.shape[1] == 0 {
+                    let want = if channels == 1 { format!("(H, W, {n})") } else { format!("(H, W, {n}, {channels})") };
+                    return Err(format!("{}: texel_transfer has shape {:?}; expected {want} for this transfer", path.display(), a.shape));
+                }
+                let v: Vec<f32> = match &a.data {
+                    NpyData::F32(v) => v.clone(),
+                    NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
+                    _ => return Err(format!("{}: texel_transfer: expected a float array", path.display())),
+                };
+                Some(ylm_render::TexelTransfer::new(a.shape[1], a.shape[0], n, channels, v).map_err(|e| format!("{}: texel_transfer: {e}", path.display()))?)
+            }
+        };
         let tr = at("triangles")?;
         let triangles: Vec<[u32; 3]> = match &tr.data {
             NpyData::I64(ix) if tr.shape.len() == 2 && tr.shape[1] == 3 => {
@@ -110,7 +132,7 @@ impl Transfer {
         if up != "+Y" && up != "+Z" {
             return Err(format!("{}: conventions.up is {up:?}; expected \"+Y\" or \"+Z\"", path.display()));
         }
-        Ok(Transfer { l_max, n, channels, transfer, glossy, normals, vertices, triangles, cs_phase, up })
+        Ok(Transfer { l_max, n, channels, transfer, glossy, texels, normals, vertices, triangles, cs_phase, up })
     }
 }
 
@@ -208,6 +230,8 @@ pub struct Options {
     pub specular: Option<f64>,
     /// Phong exponent p of the normalised glossy lobe.
     pub shininess: f64,
+    /// Shade the vertex transfer even where the npz has per-texel transfer.
+    pub per_vertex: bool,
 }
 
 /// The glossy part of a view: $k_s$ and the normalised Phong lobe's factors $\hat g_l$.
@@ -333,6 +357,18 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         c = t.channels;
         notes.push(format!("a one-channel light lights each of the transfer's {c} channels"));
     }
+    // per-texel transfer, unless --per-vertex: the mesh's texture coordinates look it up
+    let texels = match (&t.texels, opts.per_vertex) {
+        (Some(tx), false) => {
+            let uvs = mesh.uvs.as_ref().ok_or_else(|| format!("{}: has texel_transfer but {} has no texture coordinates", opts.transfer.display(), mesh_path.display()))?;
+            if uvs.triangles.len() != t.triangles.len() {
+                return Err(format!("{}: {} triangles of texture coordinates; the transfer has {}", mesh_path.display(), uvs.triangles.len(), t.triangles.len()));
+            }
+            notes.push(format!("per-texel transfer ({}×{} atlas; --per-vertex shades the vertex transfer)", tx.width, tx.height));
+            Some((uvs, tx))
+        }
+        _ => None,
+    };
     for n in &notes {
         eprintln!("ylm: note: {n}");
     }
@@ -355,13 +391,25 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
         // A glossy surface seen from this eye: its view-dependent transfer added to the
         // diffuse one, so every light rotation is still one dot product per pixel.
         let view: std::borrow::Cow<[f64]> = match &gloss {
+            _ if texels.is_some() => std::borrow::Cow::Borrowed(&[]),
             None => std::borrow::Cow::Borrowed(&t.transfer),
             Some(g) => {
                 let v = shading::glossy_view_transfer(g.matrices, t.channels, &t.vertices, &t.normals, cam.eye, &g.lobe, t.cs_phase, Threads::All).map_err(|e| e.to_string())?;
                 std::borrow::Cow::Owned(t.transfer.iter().zip(&v).map(|(d, s)| d + g.ks * s).collect())
             }
         };
-        let image: TransferImage = shading::trace_channels(&bvh, &t.triangles, &view, t.n, t.channels, &cam, &trace_opts).map_err(|e| e.to_string())?;
+        let image: TransferImage = match (&texels, &gloss) {
+            // per texel: the diffuse transfer from the atlas, plus the glossy view transfer
+            // of the vertices (interpolated) when there is one
+            (Some(tx), None) => shading::trace_texels(&bvh, tx.0, tx.1, None, &cam, &trace_opts),
+            (Some(tx), Some(g)) => {
+                let v = shading::glossy_view_transfer(g.matrices, t.channels, &t.vertices, &t.normals, cam.eye, &g.lobe, t.cs_phase, Threads::All).map_err(|e| e.to_string())?;
+                let spec: Vec<f64> = v.iter().map(|s| g.ks * s).collect();
+                shading::trace_texels(&bvh, tx.0, tx.1, Some((&t.triangles, &spec)), &cam, &trace_opts)
+            }
+            (None, _) => shading::trace_channels(&bvh, &t.triangles, &view, t.n, t.channels, &cam, &trace_opts),
+        }
+        .map_err(|e| e.to_string())?;
         t_trace += tt.elapsed().as_secs_f64();
         for deg in &rotations {
             let ts = Instant::now();

@@ -136,7 +136,9 @@ pub fn trace_channels(
 
 /// Trace the view of `camera` through `bvh` and look up per-texel transfer at each visible
 /// point: the hit's (u, v), interpolated from its triangle's corners in `uvs`, sampled
-/// bilinearly from `texels` ([`crate::texels::TexelTransfer::sample`]).
+/// bilinearly from `texels` ([`crate::texels::TexelTransfer::sample`]), plus, with
+/// `vertex_extra = Some((triangles, extra))`, the per-vertex rows `extra` (V, n·C)
+/// interpolated barycentrically (e.g. a glossy view transfer, which stays per vertex).
 ///
 /// # Shapes
 /// `uvs`: the layer of the mesh the BVH was built from (one corner triple per triangle).
@@ -147,10 +149,18 @@ pub fn trace_texels(
     bvh: &Bvh,
     uvs: &ylm_io::mesh::UvLayer,
     texels: &crate::texels::TexelTransfer,
+    vertex_extra: Option<(&[[u32; 3]], &[f64])>,
     camera: &Camera,
     opts: &TraceOptions,
 ) -> Result<TransferImage, RenderError> {
     check_trace(texels.n, texels.channels, opts)?;
+    let row = texels.n * texels.channels;
+    if let Some((triangles, extra)) = vertex_extra {
+        let nv = extra.len() / row;
+        if extra.len() % row != 0 || triangles.iter().any(|t| t.iter().any(|&i| i as usize >= nv)) {
+            return Err(RenderError::ShapeMismatch { what: format!("vertex transfer (V, {row}) added to the texels"), expected: (triangles.iter().flatten().max().copied().unwrap_or(0) as usize + 1) * row, got: extra.len() });
+        }
+    }
     if uvs.triangles.len() < bvh.n_triangles() {
         return Err(RenderError::ShapeMismatch { what: "texture coordinates (F, 3) of the mesh".into(), expected: bvh.n_triangles(), got: uvs.triangles.len() });
     }
@@ -161,6 +171,14 @@ pub fn trace_texels(
         let c = uvs.corners(tri as usize);
         let uv = [0, 1].map(|k| b[0] * c[0][k] + b[1] * c[1][k] + b[2] * c[2][k]);
         texels.sample(uv, weight, a);
+        if let Some((triangles, extra)) = vertex_extra {
+            let t = triangles[tri as usize];
+            for j in 0..3 {
+                let q = &extra[t[j] as usize * row..(t[j] as usize + 1) * row];
+                let bj = b[j] * weight;
+                a.iter_mut().zip(q).for_each(|(a, q)| *a += bj * q);
+            }
+        }
     };
     trace_with(bvh, texels.n, texels.channels, camera, opts, &lookup)
 }

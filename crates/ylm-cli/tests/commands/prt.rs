@@ -447,3 +447,95 @@ fn glossy_matrices_bake_resume_and_render_on_top_of_the_diffuse_transfer() {
     assert!(!d.join("x.png").exists());
     std::fs::remove_dir_all(d).unwrap();
 }
+
+/// A ground square [-1, 1]² (z = 0, up) mapped to u ∈ [0, ¾] of its UV layout, under a
+/// square occluder at z = ½ facing down, mapped to u ∈ [0.8, 1]; 4 × 4 cells each.
+fn textured_scene_obj() -> String {
+    let k = 4;
+    let mut s = String::new();
+    let mut vt = String::new();
+    let mut f = String::new();
+    let mut base = 1;
+    for (z, h, u0, u1, down) in [(0.0, 1.0, 0.0, 0.75, false), (0.5, 0.25, 0.8, 1.0, true)] {
+        for j in 0..=k {
+            for i in 0..=k {
+                let (a, b) = (i as f64 / k as f64, j as f64 / k as f64);
+                s += &format!("v {} {} {z}\n", -h + 2.0 * h * a, -h + 2.0 * h * b);
+                vt += &format!("vt {} {}\n", u0 + (u1 - u0) * a, b);
+            }
+        }
+        for j in 0..k {
+            for i in 0..k {
+                let id = |i: usize, j: usize| base + j * (k + 1) + i;
+                let q = if down { [id(i, j), id(i, j + 1), id(i + 1, j + 1), id(i + 1, j)] } else { [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)] };
+                f += &format!("f {}\n", q.iter().map(|v| format!("{v}/{v}")).collect::<Vec<_>>().join(" "));
+            }
+        }
+        base += (k + 1) * (k + 1);
+    }
+    s + &vt + &f
+}
+
+/// `--texels`: the atlas's layout in the npz (shape, coverage of each chart), the shadow of
+/// the occluder in the texels under it, a bake interrupted in the texels' bounce pass that
+/// resumes to the same bits, rendering from the texels, and a mesh without UVs refused.
+#[test]
+fn texel_transfer_bakes_resumes_and_renders() {
+    let d = dir("texels");
+    let mesh = d.join("scene.obj");
+    write(&mesh, &textured_scene_obj());
+    let args = ["prt", "--mode", "interreflected", "--bounces", "1", "--rays", "128", "--l-max", "2", "--albedo", "0.5", "--up", "z", "--texels", "16x8", "--no-progress", "--checkpoint-every", "-1"];
+    let reference = d.join("reference.npz");
+    let o = run_ok(ylm().args(args).args(["--threads", "1", "-o"]).arg(&reference).arg(&mesh));
+    assert!(o.contains("per-texel transfer (16×8 atlas"), "{o}");
+    // 50 vertices: passes of 50, 50, then the texels' shadowed and bounce passes
+    let out = d.join("t.npz");
+    let e = run_err(ylm().args(args).args(["--threads", "2", "--interrupt-after", "170", "-o"]).arg(&out).arg(&mesh));
+    assert!(e.contains("interrupted"), "{e}");
+    run_ok(ylm().args(args).args(["--threads", "2", "-o"]).arg(&out).arg(&mesh));
+    let (a, b) = (ylm_io::npz::read(&out).unwrap(), ylm_io::npz::read(&reference).unwrap());
+    let (ta, tb) = (a.get("texel_transfer").unwrap(), b.get("texel_transfer").unwrap());
+    assert_eq!(tb.shape, [8, 16, 9]);
+    let NpyData::F32(tv) = &tb.data else { panic!("texel_transfer is not f32") };
+    let NpyData::F32(tva) = &ta.data else { panic!() };
+    assert!(tv.iter().zip(tva).all(|(x, y)| x.to_bits() == y.to_bits()), "resumed texel bits");
+    let NpyData::I64(cov) = &b.get("texel_coverage").unwrap().data else { panic!() };
+    // columns 0..=11 inside the ground's chart (centres below u = ¾), 12 gutter, 13..=15 the occluder's
+    for y in 0..8 {
+        for x in 0..16 {
+            let want = if x == 12 { 1 } else { 2 };
+            assert_eq!(cov[y * 16 + x], want, "texel ({x}, {y})");
+        }
+    }
+    // Open to the whole hemisphere, T_00 = ρ/√(4π). Under the occluder's middle the square
+    // (side ½, height ½) takes the form factor F = 4 · (1/2π) · 2 A/√(1+A²) · atan(A/√(1+A²)),
+    // A = ½ (four corner rectangles), = 0.2394 of the cos-weighted sky: T_00 ≈ ρ(1 − F)/√(4π)
+    // at texel (5, 3) (0.1 from the middle), plus a little light bounced off the occluder's
+    // underside; 128 rays per point sample it to about a percent.
+    let t00 = |x: usize, y: usize| tv[(y * 16 + x) * 9] as f64;
+    let open = 0.5 / (4.0 * PI).sqrt();
+    let a = 0.5f64;
+    let f = 4.0 / (2.0 * PI) * 2.0 * a / (1.0 + a * a).sqrt() * (a / (1.0 + a * a).sqrt()).atan();
+    assert!((f - 0.2394).abs() < 1e-4, "{f}");
+    assert!((t00(5, 3) - open * (1.0 - f)).abs() < 0.15 * open, "{} vs {}", t00(5, 3), open * (1.0 - f));
+    assert!(t00(0, 0) > 0.8 * open && t00(0, 0) < 1.1 * open, "{} vs {open}", t00(0, 0));
+    let NpyData::Str(conv) = &b.get("conventions").unwrap().data else { panic!() };
+    assert!(conv[0].contains("\"texels\":{"), "{}", conv[0]);
+    // render from the texels (and, --per-vertex, from the vertices)
+    let light = d.join("light.json");
+    write(&light, &format!("{{\"l_max\": 0, \"coefficients\": [[{}]], \"conventions\": {{\"cs_phase\": true, \"up\": \"+Z\", \"quantity\": \"radiance\"}}}}", (4.0 * PI).sqrt()));
+    for extra in [&[][..], &["--per-vertex"][..]] {
+        let img = d.join("r.exr");
+        let o = run_ok(ylm().args(["render", "--size", "40x30", "--elevation", "40"]).args(extra).arg("--transfer").arg(&reference).arg("--light").arg(&light).arg("-o").arg(&img).arg(&mesh));
+        assert!(img.exists(), "{o}");
+    }
+    // no UVs: a clear error, nothing written
+    let bare = d.join("bare.obj");
+    write(&bare, &scene_obj(4, false));
+    let nothing = d.join("nothing.npz");
+    let e = run_err(ylm().args(["prt", "--texels", "32", "--no-progress", "-o"]).arg(&nothing).arg(&bare));
+    assert!(e.contains("texture coordinates"), "{e}");
+    assert!(!nothing.exists());
+    let e = run_err(ylm().args(["prt", "--texels", "0x4", "-o"]).arg(&nothing).arg(&mesh));
+    assert!(e.contains("1..=16384"), "{e}");
+}

@@ -225,7 +225,7 @@ fn rendering_from_texels_matches_rendering_from_vertices_for_linear_transfer() {
     let cam = Camera::look_at([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 20.0).unwrap();
     let opts = TraceOptions { width: 40, height: 30, supersample: 2, background: Background::Black, cs_phase: true, threads: Threads::Count(2) };
     let a = trace(&bvh, &m.triangles, &vt, n, &cam, &opts).unwrap();
-    let b = trace_texels(&bvh, m.uvs.as_ref().unwrap(), &texels, &cam, &opts).unwrap();
+    let b = trace_texels(&bvh, m.uvs.as_ref().unwrap(), &texels, None, &cam, &opts).unwrap();
     assert!(a.coverage.iter().all(|&c| c == 1.0) && a.coverage == b.coverage);
     let err = a.planes.iter().zip(&b.planes).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
     assert!(err < 1e-5, "{err:e}");
