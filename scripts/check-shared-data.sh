@@ -80,4 +80,35 @@ if asym != 0.0 or not (0.45 < max(m00) < 0.56) or not (min(m00) < 0.25):
     sys.exit("bunny glossy transfer: expected symmetric matrices and M_00 from < 0.25 (crevices) to about 1/2")
 PY
 fi
+# Keenan Crane's Spot (a cow with a real UV atlas, 3225 vt): per-texel shadowed transfer on a
+# 256² atlas. Inside texels lie between the darkest and brightest vertex rows (T_00 is an
+# average over the same kind of surface points; a little margin for texels between vertices
+# whose visibility differs), the charts cover a good part of the atlas, and the empty texels
+# are zero.
+spot="${1:-../shared/data}/meshes/common-3d-test-models/spot.obj"
+if [ -f "$spot" ]; then
+    "$ylm" prt "$spot" --mode shadowed --rays 256 --l-max 2 --texels 256 --no-progress -o "$out/spot_texels.npz" > /dev/null
+    python3 - "$out/spot_texels.npz" <<'PY'
+import ast, struct, sys, zipfile
+z = zipfile.ZipFile(sys.argv[1])
+def arr(name, code, size):
+    b = z.read(name + ".npy")
+    hl = struct.unpack("<H", b[8:10])[0]
+    shape = ast.literal_eval(b[10:10 + hl].decode("latin1"))["shape"]
+    count = 1
+    for s in shape:
+        count *= s
+    return shape, struct.unpack(f"<{count}{code}", b[10 + hl:10 + hl + size * count])
+(h, w, n), t = arr("texel_transfer", "f", 4)
+_, cov = arr("texel_coverage", "q", 8)
+(nv, _), vt = arr("transfer", "d", 8)
+inside = [t[k * n] for k in range(h * w) if cov[k] == 2]
+empty = [t[k * n] for k in range(h * w) if cov[k] == 0]
+v00 = [vt[v * n] for v in range(nv)]
+frac = len(inside) / (h * w)
+print(f"spot texels: {len(inside)} inside ({frac:.0%}), T_00 from {min(inside):.3f} to {max(inside):.3f}; vertices {min(v00):.3f} to {max(v00):.3f}")
+if not (0.3 < frac < 0.9) or any(e != 0.0 for e in empty) or min(inside) < min(v00) - 0.03 or max(inside) > max(v00) + 0.01:
+    sys.exit("spot texel transfer: expected 30-90 % of the atlas inside, zeros outside, and texels within the vertices' range")
+PY
+fi
 echo "shared-data checks passed"

@@ -666,3 +666,97 @@ def test_glossy_interreflected_and_bad_input(rng):
         prt.glossy_view_transfer(Mi, mesh, [0, 0, 3], lobe=[1.0, 0.5])
     with pytest.raises(ArgumentError, match="mode"):
         prt.glossy_transfer(mesh, 2, mode="glossy")
+
+
+# --- Texture coordinates and per-texel transfer --------------------------------------------
+
+
+@pytest.mark.parametrize("ext", ["obj", "glb"])
+def test_texture_coordinates_written_by_trimesh_are_read_per_corner(tmp_path, ext):
+    """trimesh (an independent writer) exports a UV sphere with its own (u, v), v up; OBJ
+    writes ``vt`` as decimals, glTF ``TEXCOORD_0`` as float32 with v flipped, which
+    load_mesh flips back. Each face corner's (u, v) must be the one trimesh gave that
+    vertex (matched by position: readers may renumber vertices)."""
+    s = trimesh.creation.uv_sphere(radius=1.0, count=[8, 12])
+    rng = np.random.default_rng(5)
+    uv = rng.uniform(0.0, 1.0, (len(s.vertices), 2))
+    s.visual = trimesh.visual.TextureVisuals(uv=uv)
+    path = tmp_path / f"sphere.{ext}"
+    s.export(path)
+    mesh = prt.load_mesh(path)
+    assert mesh.uvs is not None and mesh.uv_faces.shape == mesh.faces.shape
+    want = {tuple(np.round(v, 5)): t for v, t in zip(s.vertices, uv)}
+    tol = 1e-7 if ext == "glb" else 1e-6  # float32 storage; OBJ decimals (trimesh: 6+ digits)
+    for f, uf in zip(mesh.faces, mesh.uv_faces):
+        for v, t in zip(f, uf):
+            np.testing.assert_allclose(mesh.uvs[t], want[tuple(np.round(mesh.vertices[v], 5))], rtol=0, atol=tol)
+
+
+def _uv_plane(k: int, half: float):
+    """The square [-half, half]^2 in z = 0 as k x k quads facing +z, with (u, v) = the
+    position mapped onto [0, 1]^2 (one coordinate per vertex)."""
+    g = np.linspace(-half, half, k + 1)
+    x, y = np.meshgrid(g, g, indexing="xy")
+    v = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    idx = np.arange(x.size).reshape(x.shape)
+    q = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1).reshape(-1, 4)
+    f = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    return v, f, (v[:, :2] + half) / (2 * half)
+
+
+def test_texel_transfer_of_a_plane_under_a_sphere_matches_the_cap_and_the_closed_form():
+    """Texels of a plane under a sphere (the scene of test_plane_under_a_sphere_matches_the_cap):
+    the texel over the origin of a 65 x 65 atlas sees the sky but the cap, T_l0 =
+    2 rho K_l int_0^cos(alpha) t P_l(t) dt; unshadowed, every texel is the closed form
+    rho/pi a_l y_lm(+z); the coverage of a square chart is all inside."""
+    r, h, rho = 1.0, 2.0, 0.7
+    pv, pf, puv = _uv_plane(4, 20.0)
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=r)
+    verts = np.concatenate([pv, sphere.vertices + [0.0, 0.0, h]])
+    faces = np.concatenate([pf, sphere.faces + len(pv)])
+    uvs = np.concatenate([puv, np.full((len(sphere.vertices), 2), 2.0)])  # the sphere: no UV area
+    mesh = prt.Mesh(verts, faces, uvs=uvs)
+    tt = prt.texel_transfer(mesh, 2, 65, mode="shadowed", n_samples=4096, albedo=rho)
+    assert tt.transfer.shape == (65, 65, 9) and tt.coverage.shape == (65, 65)
+    assert (tt.coverage == 2).all() and tt.overlapping == 0 and tt.degenerate_uv == len(sphere.faces)
+    c = math.sqrt(1 - (r / h) ** 2)
+    ints = [c**2 / 2, c**3 / 3, (3 * c**4 / 4 - c**2 / 2) / 2]
+    want = np.zeros(9)
+    for l in range(3):
+        want[l * (l + 1)] = 2 * rho * math.sqrt((2 * l + 1) / (4 * math.pi)) * ints[l]
+    np.testing.assert_allclose(tt.transfer[32, 32], want, rtol=0, atol=TOL_CAP * rho)
+    # far from the sphere the texels see (almost) the whole sky: T_00 -> rho / sqrt(4 pi)
+    assert tt.transfer[0, 0, 0] > 0.99 * rho / math.sqrt(4 * math.pi)
+    un = prt.texel_transfer(mesh, 2, (16, 8), mode="unshadowed", albedo=rho)
+    closed = np.array([rho / math.pi * clamped_cosine_a_hat(l) * math.sqrt((2 * l + 1) / (4 * math.pi)) if m == 0 else 0.0
+                       for l in range(3) for m in range(-l, l + 1)])
+    assert un.transfer.shape == (8, 16, 9)
+    np.testing.assert_allclose(un.transfer.reshape(-1, 9), np.broadcast_to(closed, (128, 9)), rtol=0, atol=TOL_CLOSED)
+
+
+def test_texel_transfer_colour_channels_gutter_and_bad_input():
+    """A coloured albedo gives (H, W, n, C), each channel the scalar bake of its albedo; a
+    chart on the left half of the atlas leaves a gutter column (coverage 1) and empty
+    texels (coverage 0, zeros); bad input raises typed errors."""
+    pv, pf, puv = _uv_plane(2, 1.0)
+    mesh = prt.Mesh(pv, pf, uvs=puv * [0.5, 1.0])
+    rgb = np.array([[0.9, 0.5, 0.2]])
+    col = prt.texel_transfer(mesh, 1, (8, 4), padding=1, mode="shadowed", n_samples=64, albedo=rgb)
+    assert col.transfer.shape == (4, 8, 4, 3)
+    for ch in range(3):
+        one = prt.texel_transfer(mesh, 1, (8, 4), padding=1, mode="shadowed", n_samples=64, albedo=float(rgb[0, ch]))
+        np.testing.assert_array_equal(col.transfer[..., ch], one.transfer)
+    np.testing.assert_array_equal(col.coverage, np.tile([2, 2, 2, 2, 1, 0, 0, 0], (4, 1)))
+    assert (col.transfer[:, 5:] == 0).all() and (col.transfer[:, :5, 0] > 0).all()
+    with pytest.raises(ArgumentError, match="texture coordinates"):
+        prt.texel_transfer(prt.Mesh(pv, pf), 1, 8)
+    with pytest.raises(ArgumentError, match="size"):
+        prt.texel_transfer(mesh, 1, (0, 8))
+    with pytest.raises(ArgumentError, match="padding"):
+        prt.texel_transfer(mesh, 1, 8, padding=65)
+    with pytest.raises(ShapeError, match="uvs"):
+        prt.Mesh(pv, pf, uvs=puv[:-1])
+    with pytest.raises(ArgumentError, match="uv_faces"):
+        prt.Mesh(pv, pf, uvs=puv, uv_faces=pf + 100)
+    with pytest.raises(ArgumentError, match="finite"):
+        prt.Mesh(pv, pf, uvs=np.full_like(puv, np.nan))

@@ -214,7 +214,27 @@ def dominant_light(coeffs: np.ndarray, cs_phase: bool, weights: Optional[list[fl
 # ylm.prt: ray casting and precomputed radiance transfer (crates/ylm-py/src/prt.rs).
 MAX_SAMPLES: int
 
-def mesh_read(path: str, colours: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray, Optional[np.ndarray], list[str]]: ...
+def mesh_read(
+    path: str, colours: str = "auto"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, Optional[np.ndarray], Optional[tuple[np.ndarray, np.ndarray]], list[str]]: ...
+def texel_transfer(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    normals: Optional[np.ndarray],
+    uvs: np.ndarray,
+    uv_faces: np.ndarray,
+    width: int,
+    height: int,
+    padding: int,
+    l_max: int,
+    mode: str,
+    bounces: int,
+    n_samples: int,
+    albedo: Any,
+    cs_phase: bool,
+    offset: float,
+    threads: Optional[int] = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]: ...
 def mesh_normals_into(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray) -> None: ...
 def transfer_into(
     vertices: np.ndarray,

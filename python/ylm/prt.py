@@ -42,6 +42,8 @@ __all__ = [
     "transfer",
     "glossy_transfer",
     "glossy_view_transfer",
+    "texel_transfer",
+    "TexelTransfer",
     "shade",
     "MODES",
     "MAX_SAMPLES",
@@ -133,6 +135,13 @@ class Mesh:
     colours : array_like, shape (V, 3), float64, optional
         Per-vertex linear RGB diffuse colour, each component finite and >= 0: what
         ``transfer(mesh, ..., albedo="mesh")`` bakes. ``None`` (default): no colours.
+    uvs : array_like, shape (U, 2), float64, optional
+        Texture coordinates (u, v), (0, 0) the lower-left corner of the texture, v up (the
+        OBJ convention; docs/CONVENTIONS.md). With ``uv_faces=None`` there must be one per
+        vertex (U = V), used by every corner of that vertex.
+    uv_faces : array_like, shape (F, 3), integer, optional
+        Per triangle, the indices into ``uvs`` of its corners (so a vertex on a UV seam
+        keeps one position while its faces give it different coordinates).
 
     Attributes
     ----------
@@ -143,6 +152,9 @@ class Mesh:
         From :func:`load_mesh`: OBJ material ``Kd`` (angle-weighted where materials meet) or
         ``v x y z r g b`` colours (sRGB, decoded), PLY ``red green blue`` (sRGB, decoded),
         glTF ``baseColorFactor`` × ``COLOR_0`` (linear); ``None`` when the file has none.
+    uvs : ndarray, shape (U, 2), float64, read-only, or None
+        From :func:`load_mesh`: OBJ ``vt``, PLY ``u v``, glTF ``TEXCOORD_0`` read as (u, 1 − v).
+    uv_faces : ndarray, shape (F, 3), int64, read-only, or None
     warnings : tuple of str
         What :func:`load_mesh` cleaned or noticed (degenerate triangles removed, duplicate
         triangles, recomputed normals, ...); empty for a mesh built from arrays, which is
@@ -159,12 +171,14 @@ class Mesh:
         component that is negative or not finite (the vertex is named).
     """
 
-    __slots__ = ("vertices", "faces", "normals", "colours", "warnings", "_bvh")
+    __slots__ = ("vertices", "faces", "normals", "colours", "uvs", "uv_faces", "warnings", "_bvh")
 
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
     normals: NDArray[np.float64]
     colours: Optional[NDArray[np.float64]]
+    uvs: Optional[NDArray[np.float64]]
+    uv_faces: Optional[NDArray[np.int64]]
     warnings: Tuple[str, ...]
 
     def __init__(
@@ -173,6 +187,8 @@ class Mesh:
         faces: ArrayLike,
         normals: Optional[ArrayLike] = None,
         colours: Optional[ArrayLike] = None,
+        uvs: Optional[ArrayLike] = None,
+        uv_faces: Optional[ArrayLike] = None,
     ) -> None:
         v = np.array(_points(vertices, "vertices"), dtype=np.float64, copy=True)
         f = np.array(_faces(faces), dtype=np.int64, copy=True)
@@ -192,13 +208,48 @@ class Mesh:
             if bad.any():
                 row = int(np.argmax(bad))
                 raise ArgumentError(f"colours: vertex {row} has the colour {c[row].tolist()}; expected finite components >= 0 (linear RGB)")
-        self._init(v, f, n, c, ())
+        uv = None
+        if uvs is None and uv_faces is not None:
+            raise ArgumentError("uv_faces: given without uvs")
+        if uvs is not None:
+            t = np.array(uvs, dtype=np.float64, copy=True) if np.asarray(uvs).dtype.kind in "fiu" else None
+            if t is None:
+                raise DTypeError(f"uvs: expected a float array of shape (U, 2), got dtype {np.asarray(uvs).dtype}")
+            if t.ndim != 2 or t.shape[1] != 2:
+                raise ShapeError(f"uvs: expected shape (U, 2), got {t.shape}")
+            if not np.isfinite(t).all():
+                row = int(np.argmax(~np.isfinite(t).all(axis=1)))
+                raise ArgumentError(f"uvs: coordinate {row} is {t[row].tolist()}; expected finite values")
+            if uv_faces is None:
+                if t.shape[0] != v.shape[0]:
+                    raise ShapeError(f"uvs: one per vertex without uv_faces: expected shape ({v.shape[0]}, 2), got {t.shape}")
+                uf = f.copy()
+            else:
+                uf = np.array(_faces(uv_faces), dtype=np.int64, copy=True)
+                if uf.shape != f.shape:
+                    raise ShapeError(f"uv_faces: expected shape {f.shape} (one corner triple per face), got {uf.shape}")
+                bad = (uf < 0) | (uf >= t.shape[0])
+                if bad.any():
+                    face = int(np.argmax(bad.any(axis=1)))
+                    raise ArgumentError(f"uv_faces: face {face} has corner indices {uf[face].tolist()}, but there are {t.shape[0]} coordinates")
+            uv = (t, uf)
+        self._init(v, f, n, c, (), uv)
 
-    def _init(self, v: np.ndarray, f: np.ndarray, n: np.ndarray, c: Optional[np.ndarray], warnings: Tuple[str, ...]) -> None:
+    def _init(
+        self,
+        v: np.ndarray,
+        f: np.ndarray,
+        n: np.ndarray,
+        c: Optional[np.ndarray],
+        warnings: Tuple[str, ...],
+        uv: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+    ) -> None:
         self.vertices = _readonly(v)
         self.faces = _readonly(f)
         self.normals = _readonly(n)
         self.colours = None if c is None else _readonly(c)
+        self.uvs = None if uv is None else _readonly(uv[0])
+        self.uv_faces = None if uv is None else _readonly(uv[1])
         self.warnings = warnings
         self._bvh: Optional[Bvh] = None
 
@@ -221,7 +272,8 @@ class Mesh:
 
     def __repr__(self) -> str:
         colours = "" if self.colours is None else ", colours"
-        return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}{colours}, warnings={len(self.warnings)})"
+        uvs = "" if self.uvs is None else ", uvs"
+        return f"ylm.prt.Mesh(V={self.n_vertices}, F={self.n_faces}{colours}{uvs}, warnings={len(self.warnings)})"
 
 
 def load_mesh(path: Union[str, "os.PathLike[str]"], *, colours: str = "auto") -> Mesh:
@@ -246,7 +298,8 @@ def load_mesh(path: Union[str, "os.PathLike[str]"], *, colours: str = "auto") ->
     Returns
     -------
     Mesh
-        With :attr:`Mesh.warnings` listing what was cleaned; :attr:`Mesh.colours` linear.
+        With :attr:`Mesh.warnings` listing what was cleaned; :attr:`Mesh.colours` linear;
+        :attr:`Mesh.uvs` / :attr:`Mesh.uv_faces` where every face has texture coordinates.
 
     Raises
     ------
@@ -261,9 +314,9 @@ def load_mesh(path: Union[str, "os.PathLike[str]"], *, colours: str = "auto") ->
     """
     if colours not in ("auto", "srgb", "linear"):
         raise ArgumentError(f"colours: {colours!r}; expected 'auto', 'srgb' or 'linear'")
-    v, f, n, c, warnings = _native.mesh_read(os.fspath(path), colours)
+    v, f, n, c, uv, warnings = _native.mesh_read(os.fspath(path), colours)
     mesh = Mesh.__new__(Mesh)
-    mesh._init(v, f, n, c, tuple(warnings))
+    mesh._init(v, f, n, c, tuple(warnings), uv)
     return mesh
 
 
@@ -525,6 +578,21 @@ def _bake(
     glossy: bool,
 ) -> NDArray[np.float64]:
     """The checks and the native call of :func:`transfer` and :func:`glossy_transfer`."""
+    m, l_max, n_samples, bounces, alb, channels = _bake_args(mesh, l_max, mode, bounces, n_samples, albedo)
+    nv = m.n_vertices
+    n = (l_max + 1) ** 2
+    out = np.empty((nv, n, n) + channels if glossy else (nv, n) + channels)
+    _native.transfer_into(
+        m.vertices, m.faces, m.normals, l_max, mode, bounces if mode == "interreflected" else 0,
+        n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads), glossy=glossy,
+    )
+    return out
+
+
+def _bake_args(
+    mesh: MeshLike, l_max: int, mode: str, bounces: int, n_samples: int, albedo: Union[float, str, ArrayLike]
+) -> Tuple[Mesh, int, int, int, Union[float, np.ndarray], Tuple[int, ...]]:
+    """The checks of a bake's arguments: (mesh, l_max, n_samples, bounces, albedo, channel shape)."""
     if mode not in MODES:
         raise ArgumentError(f"mode: {mode!r}; expected one of {', '.join(map(repr, MODES))}")
     m = _as_mesh(mesh)
@@ -554,13 +622,96 @@ def _bake(
     else:
         raise ShapeError(f"albedo: expected a float or shape ({nv},), ({nv}, C) or (1, C) with 1 <= C <= 4, got {a.shape}")
     channels = (alb.shape[1],) if isinstance(alb, np.ndarray) and alb.ndim == 2 else ()
-    n = (l_max + 1) ** 2
-    out = np.empty((nv, n, n) + channels if glossy else (nv, n) + channels)
-    _native.transfer_into(
-        m.vertices, m.faces, m.normals, l_max, mode, bounces if mode == "interreflected" else 0,
-        n_samples, alb, bool(cs_phase), float(offset), out, _threads(threads), glossy=glossy,
+    return m, l_max, n_samples, bounces, alb, channels
+
+
+class TexelTransfer(NamedTuple):
+    """The result of :func:`texel_transfer`.
+
+    Attributes
+    ----------
+    transfer : ndarray, shape (H, W, n) or (H, W, n, C), float64
+        Transfer per texel, row 0 at the top (v = 1); zeros at empty texels.
+    coverage : ndarray, shape (H, W), uint8
+        0 empty, 1 gutter (baked at the closest point of a chart), 2 inside a triangle.
+    overlapping : int
+        Texel centres strictly inside more than one triangle (overlapping UV charts; the
+        first face holds the texel).
+    degenerate_uv : int
+        Faces with no area in the UV layout (they cover no texel).
+    """
+
+    transfer: NDArray[np.float64]
+    coverage: NDArray[np.uint8]
+    overlapping: int
+    degenerate_uv: int
+
+
+def texel_transfer(
+    mesh: MeshLike,
+    l_max: int,
+    size: Union[int, Tuple[int, int]],
+    *,
+    padding: int = 2,
+    mode: str = "unshadowed",
+    bounces: int = 1,
+    n_samples: int = 256,
+    albedo: Union[float, str, ArrayLike] = 1.0,
+    cs_phase: bool = True,
+    offset: float = 1e-4,
+    threads: Optional[int] = None,
+) -> TexelTransfer:
+    r"""Diffuse transfer per texel of a UV atlas (a light map of transfer vectors).
+
+    Each texel whose centre lies in a face's UV image is baked at the surface point under
+    it: position, normal (interpolated from the vertices, renormalised) and albedo
+    interpolated barycentrically, with the rays of :func:`transfer`. A gutter of
+    ``padding`` texels around each chart is baked at the chart's closest point, so that
+    bilinear lookups at chart borders read surface transfer. Interreflected texels gather
+    the per-vertex passes at their rays' hits (shadowed plus one bounce over
+    :math:`\sum_{b<N_b} T^b`). Texel (x, y) is centred at :math:`u = (x+rac12)/W`,
+    :math:`v = 1 - (y+rac12)/H` (row 0 at the top). See ``ylm_render::texels``.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        With :attr:`Mesh.uvs` (from :func:`load_mesh`, or ``Mesh(..., uvs=, uv_faces=)``).
+    l_max : int
+    size : int or (int, int)
+        ``N`` for an N × N atlas, or ``(W, H)``; at most 2**26 texels.
+    padding : int, keyword-only
+        Gutter width in texels, 0..=64.
+    mode, bounces, n_samples, albedo, cs_phase, offset, threads
+        As :func:`transfer`.
+
+    Returns
+    -------
+    TexelTransfer
+        ``transfer`` (H, W, n) or (H, W, n, C) float64 and ``coverage`` (H, W) uint8.
+
+    Raises
+    ------
+    ArgumentError
+        A mesh without texture coordinates; a size or padding out of range; and as
+        :func:`transfer`.
+    """
+    m, l_max, n_samples, bounces, alb, channels = _bake_args(mesh, l_max, mode, bounces, n_samples, albedo)
+    if m.uvs is None or m.uv_faces is None:
+        raise ArgumentError("mesh: has no texture coordinates (Mesh.uvs is None); texel transfer needs a UV layout (OBJ vt, PLY u v, glTF TEXCOORD_0, or Mesh(..., uvs=))")
+    w, h = (size, size) if np.ndim(size) == 0 else tuple(size)  # type: ignore[misc]
+    w, h, padding = operator.index(w), operator.index(h), operator.index(padding)
+    if not (w >= 1 and h >= 1 and w * h <= 1 << 26):
+        raise ArgumentError(f"size: {w} x {h} texels; expected 1 <= W, H and W * H <= 2**26")
+    if not 0 <= padding <= 64:
+        raise ArgumentError(f"padding: {padding}; expected 0 <= padding <= 64")
+    rows, texels, coverage, overlapping, degenerate = _native.texel_transfer(
+        m.vertices, m.faces, m.normals, m.uvs, m.uv_faces, w, h, padding, l_max, mode,
+        bounces if mode == "interreflected" else 0, n_samples, alb, bool(cs_phase), float(offset), _threads(threads),
     )
-    return out
+    n = (l_max + 1) ** 2
+    out = np.zeros((h * w, n) + channels)
+    out[texels] = rows
+    return TexelTransfer(out.reshape((h, w, n) + channels), coverage, int(overlapping), int(degenerate))
 
 
 def glossy_transfer(

@@ -165,7 +165,8 @@ enum Command {
         output: PathBuf,
     },
     /// Bake per-vertex radiance transfer (precomputed radiance transfer, Sloan et al. 2002)
-    /// of a mesh (.obj, .ply, .ply.gz, .stl, .gltf, .glb) into transfer.npz. Ctrl-C saves a
+    /// of a mesh (.obj, .ply, .ply.gz, .stl, .gltf, .glb) into transfer.npz, and per texel
+    /// of its UV atlas with --texels. Ctrl-C saves a
     /// checkpoint; the same command then resumes.
     Prt {
         /// Input mesh.

@@ -1,5 +1,6 @@
-//! `ylm prt`: bake per-vertex radiance transfer into `transfer.npz`, with a progress bar,
-//! Ctrl-C cancellation and checkpoints that let an interrupted bake resume.
+//! `ylm prt`: bake per-vertex (and, with `--texels`, per-texel) radiance transfer into
+//! `transfer.npz`, with a progress bar, Ctrl-C cancellation and checkpoints that let an
+//! interrupted bake resume.
 //!
 //! # `transfer.npz` (NumPy archive, `np.load`)
 //! | member | shape, dtype | |

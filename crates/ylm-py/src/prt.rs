@@ -24,6 +24,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mesh_normals_into, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_into, m)?)?;
     m.add_function(wrap_pyfunction!(glossy_view_transfer_into, m)?)?;
+    m.add_function(wrap_pyfunction!(texel_transfer, m)?)?;
     m.add("MAX_SAMPLES", ylm_render::transfer::MAX_SAMPLES)?;
     Ok(())
 }
@@ -74,7 +75,8 @@ fn mesh(v: &[f64], f: &[i64], n: Option<&[f64]>) -> Result<Mesh, RenderError> {
 }
 
 /// Read a mesh file: (vertices (V, 3) f64, faces (F, 3) i64, normals (V, 3) f64,
-/// colours (V, 3) f64 linear RGB or None, warnings). Normals are the file's (normalised) or
+/// colours (V, 3) f64 linear RGB or None, (uvs (U, 2) f64, uv_faces (F, 3) i64) or None,
+/// warnings). Normals are the file's (normalised) or
 /// angle-weighted; see `ylm.prt.load_mesh`.
 /// ``colours`` is "auto", "srgb" or "linear" (``ylm_io::mesh::ColourEncoding``).
 #[pyfunction]
@@ -84,7 +86,14 @@ fn mesh_read<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
     colours: &str,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>, Option<Bound<'py, PyArray2<f64>>>, Vec<String>)> {
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Option<Bound<'py, PyArray2<f64>>>,
+    Option<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)>,
+    Vec<String>,
+)> {
     let enc: ylm_io::mesh::ColourEncoding = colours.parse().map_err(|e| raise(py, "ArgumentError", format!("colours: {e}")))?;
     let opts = ylm_io::mesh::ReadOptions { colours: enc };
     let (m, w) = render(py, || Ok(ylm_io::mesh::read_mesh_with(&path, &opts)?))?;
@@ -101,6 +110,14 @@ fn mesh_read<'py>(
         PyArray1::from_vec(py, faces).reshape([nf, 3])?,
         PyArray1::from_vec(py, flat(normals)).reshape([nv, 3])?,
         m.colours.map(|c| PyArray1::from_vec(py, flat(c)).reshape([nv, 3])).transpose()?,
+        m.uvs
+            .map(|uv| -> PyResult<_> {
+                let nu = uv.coords.len();
+                let c: Vec<f64> = uv.coords.into_iter().flatten().collect();
+                let t: Vec<i64> = uv.triangles.iter().flatten().map(|&i| i64::from(i)).collect();
+                Ok((PyArray1::from_vec(py, c).reshape([nu, 2])?, PyArray1::from_vec(py, t).reshape([nf, 3])?))
+            })
+            .transpose()?,
         w.messages(),
     ))
 }
@@ -292,6 +309,69 @@ fn transfer_into(
     threads: Option<usize>,
     glossy: bool,
 ) -> PyResult<()> {
+    let a = bake_args(py, vertices, faces, normals, l_max, mode, bounces, n_samples, albedo, cs_phase, offset)?;
+    let (nv, n) = (a.positions.len(), ylm_core::count(a.opts.l_max));
+    let o = match (a.channels, glossy) {
+        (Some(c), false) => output::<f64>(out, "out (transfer)", &[nv, n, c])?,
+        (None, false) => output::<f64>(out, "out (transfer)", &[nv, n])?,
+        (Some(c), true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n, c])?,
+        (None, true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n])?,
+    };
+    let mut ro = o.try_readwrite().map_err(|_| raise(py, "ShapeError", "out: the array is read-only or already borrowed".into()))?;
+    let so = ro.as_slice_mut()?;
+    let kind = a.kind;
+    render(py, || {
+        let plan = TransferPlan::new(&a.mesh()?, &a.opts)?;
+        let ctl = BakeControl { threads: Threads::from_option(threads), ..Default::default() };
+        if glossy {
+            so.copy_from_slice(&plan.bake_glossy(kind, &ctl)?);
+            return Ok(());
+        }
+        match kind {
+            TransferKind::Unshadowed => plan.bake_range(Pass::Unshadowed, 0..nv, so, &ctl),
+            TransferKind::Shadowed => plan.bake_range(Pass::Shadowed, 0..nv, so, &ctl),
+            kind => {
+                so.copy_from_slice(&plan.bake(kind, &ctl)?);
+                Ok(())
+            }
+        }
+    })
+}
+
+/// The arguments of a bake, checked and copied (the bake runs without the GIL).
+struct BakeArgs {
+    kind: TransferKind,
+    opts: TransferOptions,
+    /// C for a (V, C) albedo
+    channels: Option<usize>,
+    positions: Vec<[f64; 3]>,
+    faces: Vec<i64>,
+    normals: Option<Vec<[f64; 3]>>,
+}
+
+impl BakeArgs {
+    /// The validated mesh (without the GIL).
+    fn mesh(&self) -> Result<Mesh, RenderError> {
+        let tris = triangles(&self.faces, self.positions.len())?;
+        Ok(Mesh::new(self.positions.clone(), tris, self.normals.clone())?)
+    }
+}
+
+/// The checks shared by [`transfer_into`] and [`texel_transfer`].
+#[allow(clippy::too_many_arguments)]
+fn bake_args(
+    py: Python<'_>,
+    vertices: &Bound<'_, PyAny>,
+    faces: &Bound<'_, PyAny>,
+    normals: Option<&Bound<'_, PyAny>>,
+    l_max: i64,
+    mode: &str,
+    bounces: i64,
+    n_samples: i64,
+    albedo: &Bound<'_, PyAny>,
+    cs_phase: bool,
+    offset: f64,
+) -> PyResult<BakeArgs> {
     let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
     let bad = |name: &str, msg: String| raise(py, "ArgumentError", format!("{name}: {msg}"));
     let kind = match mode {
@@ -324,41 +404,85 @@ fn transfer_into(
             return Err(raise(py, "ShapeError", format!("albedo: expected shape ({nv}, C) with C in 1..={}, got ({nv}, {c})", ylm_render::transfer::MAX_CHANNELS)));
         }
     }
-    let n = ylm_core::count(l_max);
-    let o = match (channels, glossy) {
-        (Some(c), false) => output::<f64>(out, "out (transfer)", &[nv, n, c])?,
-        (None, false) => output::<f64>(out, "out (transfer)", &[nv, n])?,
-        (Some(c), true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n, c])?,
-        (None, true) => output::<f64>(out, "out (glossy transfer)", &[nv, n, n])?,
+    let albedo = match (per_vertex.as_ref().map(|a| a.readonly()), channels) {
+        (Some(a), Some(c)) => Albedo::PerVertexChannels { channels: c, values: a.as_slice()?.to_vec() },
+        (Some(a), None) => Albedo::PerVertex(a.as_slice()?.to_vec()),
+        (None, _) => Albedo::Uniform(uniform),
     };
-    let (rv, rf, rn) = (v.readonly(), f.readonly(), nrm.as_ref().map(|n| n.readonly()));
-    let ra = per_vertex.as_ref().map(|a| a.readonly());
-    let mut ro = o.try_readwrite().map_err(|_| raise(py, "ShapeError", "out: the array is read-only or already borrowed".into()))?;
-    let (sv, sf, so) = (rv.as_slice()?, rf.as_slice()?, ro.as_slice_mut()?);
-    let sn = rn.as_ref().map(|r| r.as_slice()).transpose()?;
-    let sa = ra.as_ref().map(|r| r.as_slice()).transpose()?;
-    render(py, || {
-        let albedo = match (sa, channels) {
-            (Some(a), Some(c)) => Albedo::PerVertexChannels { channels: c, values: a.to_vec() },
-            (Some(a), None) => Albedo::PerVertex(a.to_vec()),
-            (None, _) => Albedo::Uniform(uniform),
-        };
-        let opts = TransferOptions { l_max, cs_phase, n_samples, offset, albedo };
-        let plan = TransferPlan::new(&mesh(sv, sf, sn)?, &opts)?;
+    let positions = points(v.readonly().as_slice()?);
+    let faces = f.readonly().as_slice()?.to_vec();
+    let normals = match &nrm {
+        Some(n) => Some(points(n.readonly().as_slice()?)),
+        None => None,
+    };
+    let opts = TransferOptions { l_max, cs_phase, n_samples, offset, albedo };
+    Ok(BakeArgs { kind, opts, channels, positions, faces, normals })
+}
+
+/// Per-texel transfer (see ``ylm.prt.texel_transfer``): the bake of ``transfer_into`` at
+/// the texels of a ``width`` × ``height`` atlas with a gutter of ``padding`` texels over the
+/// texture coordinates ``uvs`` (U, 2) f64 indexed by ``uv_faces`` (F, 3) i64. Returns
+/// (rows (P, n) or (P, n, C) f64, texels (P,) i64 = y·W + x, coverage (H, W) u8,
+/// overlapping texel centres, triangles without UV area).
+#[pyfunction]
+#[pyo3(signature = (vertices, faces, normals, uvs, uv_faces, width, height, padding, l_max, mode, bounces, n_samples, albedo, cs_phase, offset, threads=None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn texel_transfer<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'py, PyAny>,
+    faces: &Bound<'py, PyAny>,
+    normals: Option<&Bound<'py, PyAny>>,
+    uvs: &Bound<'py, PyAny>,
+    uv_faces: &Bound<'py, PyAny>,
+    width: usize,
+    height: usize,
+    padding: usize,
+    l_max: i64,
+    mode: &str,
+    bounces: i64,
+    n_samples: i64,
+    albedo: &Bound<'py, PyAny>,
+    cs_phase: bool,
+    offset: f64,
+    threads: Option<usize>,
+) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<u8>>, usize, usize)> {
+    let a = bake_args(py, vertices, faces, normals, l_max, mode, bounces, n_samples, albedo, cs_phase, offset)?;
+    let nf = a.faces.len() / 3;
+    let coords: Vec<[f64; 2]> = array::<f64>(uvs, "uvs", &[None, Some(2)])?.readonly().as_slice()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+    let corners: Vec<i64> = array::<i64>(uv_faces, "uv_faces", &[Some(nf), Some(3)])?.readonly().as_slice()?.to_vec();
+    let kind = a.kind;
+    let (rows, atlas) = render(py, || {
+        let nu = coords.len();
+        let uv_tris = corners
+            .chunks_exact(3)
+            .enumerate()
+            .map(|(face, t)| {
+                let c = [0, 1, 2].map(|k| u32::try_from(t[k]).ok().filter(|&i| (i as usize) < nu));
+                match c {
+                    [Some(x), Some(y), Some(z)] => Ok([x, y, z]),
+                    _ => Err(IoError::BadUv { format: "mesh", message: format!("triangle {face} has corner indices {t:?}, but there are {nu} coordinates (valid indices 0..{nu})") }),
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mesh = a.mesh()?.with_uvs(ylm_io::mesh::UvLayer { coords: coords.clone(), triangles: uv_tris })?;
+        let atlas = ylm_render::TexelAtlas::new(&mesh, width, height, padding)?;
+        let plan = TransferPlan::new(&mesh, &a.opts)?;
         let ctl = BakeControl { threads: Threads::from_option(threads), ..Default::default() };
-        if glossy {
-            so.copy_from_slice(&plan.bake_glossy(kind, &ctl)?);
-            return Ok(());
-        }
-        match kind {
-            TransferKind::Unshadowed => plan.bake_range(Pass::Unshadowed, 0..nv, so, &ctl),
-            TransferKind::Shadowed => plan.bake_range(Pass::Shadowed, 0..nv, so, &ctl),
-            kind => {
-                so.copy_from_slice(&plan.bake(kind, &ctl)?);
-                Ok(())
-            }
-        }
-    })
+        Ok((plan.bake_points(atlas.points(), kind, &ctl)?, atlas))
+    })?;
+    let (np, n) = (atlas.points().len(), ylm_core::count(a.opts.l_max));
+    let shape: Vec<usize> = match a.channels {
+        Some(c) => vec![np, n, c],
+        None => vec![np, n],
+    };
+    let texels: Vec<i64> = atlas.texels().iter().map(|&t| i64::from(t)).collect();
+    Ok((
+        PyArray1::from_vec(py, rows).reshape(shape)?,
+        PyArray1::from_vec(py, texels),
+        PyArray1::from_vec(py, atlas.coverage().to_vec()).reshape([height, width])?,
+        atlas.overlapping(),
+        atlas.degenerate_uv(),
+    ))
 }
 
 /// View-dependent transfer of glossy vertices seen from ``eye`` (see
