@@ -499,6 +499,9 @@ pub fn glossy_view_transfer(
     if lobe.is_empty() {
         return Err(bad("lobe", "no degrees; expected the lobe's factors for l = 0..=l_max".into()));
     }
+    if let Some(l) = lobe.iter().position(|g| !g.is_finite()) {
+        return Err(bad("lobe", format!("factor {} at l = {l}; expected finite values", lobe[l])));
+    }
     if !eye.iter().all(|e| e.is_finite()) {
         return Err(bad("eye", format!("{eye:?}; expected a finite point")));
     }

@@ -338,4 +338,6 @@ fn glossy_results_do_not_depend_on_the_thread_count_and_bad_shapes_are_refused()
     assert!(e.contains("glossy") && e.contains("9, 9, 2"), "{e}");
     let e = glossy_view_transfer(&one, 2, &m.positions, plan.normals(), [f64::NAN, 0.0, 9.0], &[1.0, 0.5, 0.2], true, Threads::Count(1)).unwrap_err().to_string();
     assert!(e.contains("eye"), "{e}");
+    let e = glossy_view_transfer(&one, 2, &m.positions, plan.normals(), [0.0, 0.0, 9.0], &[1.0, f64::NAN, 0.2], true, Threads::Count(1)).unwrap_err().to_string();
+    assert!(e.contains("lobe") && e.contains("l = 1"), "{e}");
 }
