@@ -116,7 +116,7 @@ pub fn trace_channels(
     check_trace(n, channels, opts)?;
     let shape = if channels == 1 { format!("{n}") } else { format!("{n}, {channels}") };
     let row = n * channels;
-    if transfer.len() % row != 0 {
+    if !transfer.len().is_multiple_of(row) {
         return Err(RenderError::ShapeMismatch { what: format!("transfer (V, {shape})"), expected: (transfer.len() / row + 1) * row, got: transfer.len() });
     }
     let nv = transfer.len() / row;
@@ -157,7 +157,7 @@ pub fn trace_texels(
     let row = texels.n * texels.channels;
     if let Some((triangles, extra)) = vertex_extra {
         let nv = extra.len() / row;
-        if extra.len() % row != 0 || triangles.iter().any(|t| t.iter().any(|&i| i as usize >= nv)) {
+        if !extra.len().is_multiple_of(row) || triangles.iter().any(|t| t.iter().any(|&i| i as usize >= nv)) {
             return Err(RenderError::ShapeMismatch { what: format!("vertex transfer (V, {row}) added to the texels"), expected: (triangles.iter().flatten().max().copied().unwrap_or(0) as usize + 1) * row, got: extra.len() });
         }
     }

@@ -624,8 +624,8 @@ impl TransferPlan {
                         position[a] += bary[c] * self.positions[v][a];
                         normal[a] += bary[c] * self.normals[v][a];
                     }
-                    for ch in 0..nc {
-                        albedo[ch] += bary[c] * self.albedo[v * nc + ch];
+                    for (a, r) in albedo.iter_mut().zip(&self.albedo[v * nc..(v + 1) * nc]) {
+                        *a += bary[c] * r;
                     }
                 }
                 let len = dot(normal, normal).sqrt();

@@ -142,12 +142,12 @@ pub(crate) fn decode(bytes: &[u8], base_dir: Option<&Path>, enc: super::ColourEn
             }
             if has_uvs {
                 let mut u = [0u32; 3];
-                for c in 0..3 {
+                for (c, uc) in u.iter_mut().enumerate() {
                     let ti = m.texcoord_indices[3 * k + c];
                     if ti as usize >= m.texcoords.len() / 2 {
                         return Err(internal(k));
                     }
-                    u[c] = uv_base + ti;
+                    *uc = uv_base + ti;
                 }
                 uv_triangles.push(u);
             }
