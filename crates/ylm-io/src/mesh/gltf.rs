@@ -392,32 +392,7 @@ fn read_colour(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Resul
     if !matches!(acc.dimensions(), Dimensions::Vec3 | Dimensions::Vec4) {
         return Err(corrupt(what, format!("COLOR_0 is {:?}; expected VEC3 or VEC4", acc.dimensions())));
     }
-    let (size, scale) = match acc.data_type() {
-        DataType::F32 => (4, 1.0),
-        DataType::U8 if acc.normalized() => (1, 1.0 / u8::MAX as f64),
-        DataType::U16 if acc.normalized() => (2, 1.0 / u16::MAX as f64),
-        t => {
-            return Err(corrupt(
-                what,
-                format!("COLOR_0 component type {t:?} (normalized: {}); expected FLOAT, or normalized UNSIGNED_BYTE or UNSIGNED_SHORT", acc.normalized()),
-            ))
-        }
-    };
-    let (data, stride, count) = accessor_bytes(acc, buffers, what)?;
-    Ok((0..count)
-        .map(|i| {
-            let e = &data[i * stride..];
-            [0, 1, 2].map(|k| {
-                let b = &e[k * size..];
-                scale
-                    * match size {
-                        4 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                        2 => u16::from_le_bytes([b[0], b[1]]) as f64,
-                        _ => b[0] as f64,
-                    }
-            })
-        })
-        .collect())
+    read_normalised(acc, buffers, what, "COLOR_0")
 }
 
 /// TEXCOORD_0 as stored, (u, v) with v down: FLOAT, or normalised UNSIGNED_BYTE / SHORT.
@@ -425,6 +400,12 @@ fn read_texcoord(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Res
     if acc.dimensions() != Dimensions::Vec2 {
         return Err(corrupt(what, format!("TEXCOORD_0 is {:?}; expected VEC2", acc.dimensions())));
     }
+    read_normalised(acc, buffers, what, "TEXCOORD_0")
+}
+
+/// The first K components of each element of a FLOAT or normalised UNSIGNED_BYTE /
+/// UNSIGNED_SHORT accessor (the types COLOR_0 and TEXCOORD_0 allow), scaled to [0, 1].
+fn read_normalised<const K: usize>(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str, name: &str) -> Result<Vec<[f64; K]>, IoError> {
     let (size, scale) = match acc.data_type() {
         DataType::F32 => (4, 1.0),
         DataType::U8 if acc.normalized() => (1, 1.0 / u8::MAX as f64),
@@ -432,7 +413,7 @@ fn read_texcoord(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Res
         t => {
             return Err(corrupt(
                 what,
-                format!("TEXCOORD_0 component type {t:?} (normalized: {}); expected FLOAT, or normalized UNSIGNED_BYTE or UNSIGNED_SHORT", acc.normalized()),
+                format!("{name} component type {t:?} (normalized: {}); expected FLOAT, or normalized UNSIGNED_BYTE or UNSIGNED_SHORT", acc.normalized()),
             ))
         }
     };
@@ -440,7 +421,7 @@ fn read_texcoord(acc: &::gltf::Accessor, buffers: &[Vec<u8>], what: &str) -> Res
     Ok((0..count)
         .map(|i| {
             let e = &data[i * stride..];
-            [0, 1].map(|k| {
+            std::array::from_fn(|k| {
                 let b = &e[k * size..];
                 scale
                     * match size {
