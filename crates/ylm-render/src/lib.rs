@@ -3,7 +3,7 @@
 //! | Module | What |
 //! |--------|------|
 //! | [`bvh`] | binned-SAH BVH over triangles, any-hit and closest-hit rays (`f64`) |
-//! | [`transfer`] | per-vertex diffuse transfer vectors and glossy transfer matrices: unshadowed (closed form), shadowed, interreflected |
+//! | [`transfer`] | diffuse transfer vectors per vertex or surface point, and glossy transfer matrices: unshadowed (closed form), shadowed, interreflected |
 //! | [`texels`] | per-texel transfer over a UV atlas: the texels' surface points, bilinear lookups |
 //! | [`camera`] | pinhole camera, primary rays |
 //! | [`shading`] | per-pixel transfer images traced once, shaded under any light as dot products; glossy transfer turned into a view's transfer vectors |

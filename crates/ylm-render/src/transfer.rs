@@ -1,4 +1,4 @@
-//! Per-vertex diffuse radiance transfer (precomputed radiance transfer, Sloan–Kautz–Snyder).
+//! Diffuse radiance transfer per vertex or surface point, and glossy transfer matrices (precomputed radiance transfer, Sloan–Kautz–Snyder).
 //!
 //! A transfer vector $T_p$ turns the SH coefficients $L_i$ of distant lighting into the
 //! exit radiance of a diffuse surface point $p$: $B_p = \sum_i T_{p,i} L_i$. All directions are
@@ -53,6 +53,16 @@
 //! and $M^U$, $M^S$ repeat in every channel. The exit radiance towards a viewer, for a lobe
 //! symmetric about the reflected view direction, is the convolution of $L'_p$ with the lobe
 //! evaluated there ([`crate::shading::glossy_view_transfer`]).
+//!
+//! # At surface points and texels
+//!
+//! [`TransferPlan::bake_points`] bakes the same passes at points inside triangles
+//! ([`SurfacePoint`]: a triangle and barycentrics) instead of at vertices: the position,
+//! the vertex normal (renormalised) and the albedo are interpolated from the triangle's
+//! corners. A point's bounce still gathers the **per-vertex** passes at its rays' hits, so an
+//! interreflected point is its shadowed pass plus one bounce over
+//! $\sum_{b<N_b} T^b$ (the bounces are linear in what they gather). The texels of a UV atlas
+//! ([`crate::texels::TexelAtlas`]) are such points.
 //!
 //! # Sampling
 //!
