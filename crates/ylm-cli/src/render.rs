@@ -388,26 +388,24 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     for az in &views {
         let cam = Camera::orbit(bounds, up, *az, opts.elevation, opts.fov).map_err(|e| e.to_string())?;
         let tt = Instant::now();
-        // A glossy surface seen from this eye: its view-dependent transfer added to the
-        // diffuse one, so every light rotation is still one dot product per pixel.
-        let view: std::borrow::Cow<[f64]> = match &gloss {
-            _ if texels.is_some() => std::borrow::Cow::Borrowed(&[]),
-            None => std::borrow::Cow::Borrowed(&t.transfer),
+        // A glossy surface seen from this eye: k_s × its view-dependent transfer (V, n·C),
+        // added to the diffuse one, so every light rotation is still one dot product per pixel.
+        let spec: Option<Vec<f64>> = match &gloss {
+            None => None,
             Some(g) => {
                 let v = shading::glossy_view_transfer(g.matrices, t.channels, &t.vertices, &t.normals, cam.eye, &g.lobe, t.cs_phase, Threads::All).map_err(|e| e.to_string())?;
-                std::borrow::Cow::Owned(t.transfer.iter().zip(&v).map(|(d, s)| d + g.ks * s).collect())
+                Some(v.iter().map(|s| g.ks * s).collect())
             }
         };
-        let image: TransferImage = match (&texels, &gloss) {
-            // per texel: the diffuse transfer from the atlas, plus the glossy view transfer
-            // of the vertices (interpolated) when there is one
-            (Some(tx), None) => shading::trace_texels(&bvh, tx.0, tx.1, None, &cam, &trace_opts),
-            (Some(tx), Some(g)) => {
-                let v = shading::glossy_view_transfer(g.matrices, t.channels, &t.vertices, &t.normals, cam.eye, &g.lobe, t.cs_phase, Threads::All).map_err(|e| e.to_string())?;
-                let spec: Vec<f64> = v.iter().map(|s| g.ks * s).collect();
-                shading::trace_texels(&bvh, tx.0, tx.1, Some((&t.triangles, &spec)), &cam, &trace_opts)
+        let image: TransferImage = match (&texels, &spec) {
+            // per texel: the diffuse transfer from the atlas, plus the glossy part of the
+            // vertices (interpolated) when there is one
+            (Some(tx), s) => shading::trace_texels(&bvh, tx.0, tx.1, s.as_deref().map(|s| (&t.triangles[..], s)), &cam, &trace_opts),
+            (None, None) => shading::trace_channels(&bvh, &t.triangles, &t.transfer, t.n, t.channels, &cam, &trace_opts),
+            (None, Some(s)) => {
+                let view: Vec<f64> = t.transfer.iter().zip(s).map(|(d, s)| d + s).collect();
+                shading::trace_channels(&bvh, &t.triangles, &view, t.n, t.channels, &cam, &trace_opts)
             }
-            (None, _) => shading::trace_channels(&bvh, &t.triangles, &view, t.n, t.channels, &cam, &trace_opts),
         }
         .map_err(|e| e.to_string())?;
         t_trace += tt.elapsed().as_secs_f64();
