@@ -18,6 +18,9 @@ use std::time::Instant;
 use ylm_render::bvh::{coherent_order, Bvh, PACKET};
 
 fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[v.len() / 2]
 }
@@ -52,9 +55,11 @@ fn main() {
         build * 1e3,
         rays.len()
     );
+    // `BENCH_BVH_ONLY=packets` times the packets alone.
+    let all = std::env::var("BENCH_BVH_ONLY").map_or(true, |v| v != "packets");
     let mut times = Vec::new();
     let mut n_occ = 0;
-    for _ in 0..5 {
+    for _ in 0..if all { 5 } else { 0 } {
         let t = Instant::now();
         n_occ = rays.iter().filter(|(o, d)| bvh.occluded(*o, *d, f64::INFINITY)).count();
         times.push(t.elapsed().as_secs_f64());
@@ -90,7 +95,7 @@ fn main() {
     let mut times = Vec::new();
     let mut t_sum = 0.0;
     let mut n_hit = 0;
-    for _ in 0..5 {
+    for _ in 0..if all { 5 } else { 0 } {
         let t = Instant::now();
         t_sum = 0.0;
         n_hit = 0;

@@ -4,8 +4,9 @@
 //!
 //! # Build (SAH, binned)
 //!
-//! Each node splits its triangles along the axis of largest centroid extent at one of the
-//! boundaries of [`N_BINS`] equal bins, choosing the boundary of least expected cost
+//! Each node splits its triangles at one of the boundaries of [`N_BINS`] equal bins of
+//! the centroids' extent along each axis, choosing the axis and boundary of least expected
+//! cost
 //! (\[1\] §4.3.2, \[2\])
 //!
 //! $$ C = C_{trav} + \frac{A(B_L)\,N_L + A(B_R)\,N_R}{A(B)}, \qquad C_{trav} = \tfrac12, $$
@@ -28,8 +29,9 @@
 //! either a node index or a leaf's triangle range. Boxes are rounded outward from the
 //! `f64` bounds (lower corners down, upper corners up), so an `f32` box contains its `f64`
 //! box. Triangles are stored contiguously in leaf order as $(\mathbf p_0, \mathbf e_1 =
-//! \mathbf p_1 - \mathbf p_0, \mathbf e_2 = \mathbf p_2 - \mathbf p_0)$ in `f64`, so a leaf is
-//! one contiguous run with no index indirection.
+//! \mathbf p_1 - \mathbf p_0, \mathbf e_2 = \mathbf p_2 - \mathbf p_0)$ in `f64` (72 bytes),
+//! so a leaf is one contiguous run with no index indirection; their input indices lie in
+//! an array apart, read only for closest hits.
 //!
 //! # Queries
 //!
@@ -41,7 +43,8 @@
 //! upwards for a near plane of a positive $d_c$ and downwards for its far plane (the other
 //! way for a negative $d_c$), so each computed distance errs only by the relative rounding
 //! of $1/d_c$, of the subtraction and of the product ($\le \tfrac32\epsilon_{32}$ in all);
-//! the far distances and $t_{max}$ (rounded up) are therefore enlarged by $1 + 8\epsilon_{32}$,
+//! the far distances (through a reciprocal $1/d_c$ multiplied once per ray) and $t_{max}$
+//! (rounded up) are therefore enlarged by $1 + 8\epsilon_{32}$,
 //! and an absolute $2^{-126}$ covers subnormal distances. Rays whose origin or $1/d_c$
 //! leaves the comfortable `f32` range ($|o_c| \ge 10^{30}$, $|1/d_c| \notin (10^{-30},
 //! 10^{30})$ unless infinite) take the same traversal with the slab test in `f64`, the
@@ -70,7 +73,9 @@
 //! [`Bvh::occluded`] computes, bit for bit. Triangles are tested per ray with the same
 //! Möller–Trumbore arithmetic, the origin's terms $\mathbf s = \mathbf o - \mathbf p_0$,
 //! $\mathbf q = \mathbf s \times \mathbf e_1$ and $\mathbf e_2 \cdot \mathbf q$ computed once
-//! per triangle, so every answer equals [`Bvh::occluded`]'s for that ray. A packet pays
+//! per triangle; with three or more rays still live, all eight lanes at once in 4-wide
+//! `f64` AVX2 (the same multiplies, adds and division in the same order, no fused
+//! multiply-add), so every answer equals [`Bvh::occluded`]'s for that ray. A packet pays
 //! for its lanes' union of nodes; it pays off when its directions are close, as
 //! [`coherent_order`] arranges.
 //!
@@ -123,20 +128,23 @@ struct Node {
     count: u32,
 }
 
-/// A triangle as stored for intersection: first vertex and the two edges from it.
+/// A triangle as stored for intersection: first vertex and the two edges from it (72
+/// bytes; the input index is kept apart, in [`Bvh::ids`], read only for closest hits).
 #[derive(Debug, Clone, Copy)]
 struct Tri {
     p0: [f64; 3],
     e1: [f64; 3],
     e2: [f64; 3],
-    id: u32,
 }
 
 /// A BVH over a triangle mesh (see the module docs). `Send + Sync`; queries take `&self`.
 #[derive(Debug, Clone)]
 pub struct Bvh {
     nodes: Vec<Node4>,
+    /// The triangles in leaf order.
     tris: Vec<Tri>,
+    /// Index of each triangle of `tris` in the input.
+    ids: Vec<u32>,
 }
 
 /// A 4-wide node: the boxes of up to four children in structure-of-arrays `f32`, rounded
@@ -238,17 +246,21 @@ fn collapse(bin: &[Node]) -> Vec<Node4> {
 /// A ray prepared for the `f32` box test: per axis the slab planes met first (`near`: 0
 /// for the lower corner, 3 for the upper) and last, the origin rounded so that each
 /// distance errs towards the near side for near planes and the far side for far planes,
-/// and the reciprocal direction.
+/// and the reciprocal direction, plain for the near distances and enlarged by
+/// [`SLAB_SLACK`] for the far ones.
 struct Ray32 {
     near: [usize; 3],
     far: [usize; 3],
     o_near: [f32; 3],
     o_far: [f32; 3],
     inv: [f32; 3],
+    /// `inv` × [`SLAB_SLACK`], for the far distances.
+    inv_far: [f32; 3],
 }
 
-/// Relative error bound of an `f32` slab distance, with room to spare: the rounding of
-/// $1/d$ to `f32`, the subtraction and the product (each $\epsilon/2$).
+/// Enlargement of the far slab distances, with room to spare over their relative error:
+/// the rounding of $1/d$ to `f32`, of its product with this factor, of the subtraction and
+/// of the product (each $\epsilon/2$, $2\epsilon$ in all).
 const SLAB_SLACK: f32 = 1.0 + 8.0 * f32::EPSILON;
 
 #[inline]
@@ -355,23 +367,18 @@ impl Bvh {
                 continue;
             }
             let ext = sub(cb.hi, cb.lo);
-            let axis = if ext[0] >= ext[1] && ext[0] >= ext[2] { 0 } else if ext[1] >= ext[2] { 1 } else { 2 };
-            let mid = if ext[axis] <= 0.0 || ext[axis].is_nan() {
-                // All centroids coincide: no SAH split exists.
-                if n <= MAX_LEAF {
-                    nodes.push(leaf);
-                    continue;
-                }
-                n / 2
-            } else {
-                let bin_of = |c: [f64; 3]| {
-                    let b = (N_BINS as f64 * (c[axis] - cb.lo[axis]) / ext[axis]) as usize;
-                    b.min(N_BINS - 1)
-                };
+            // bin of centroid c along `axis` (which has a positive extent)
+            let bin_of = |axis: usize, c: [f64; 3]| {
+                let b = (N_BINS as f64 * (c[axis] - cb.lo[axis]) / ext[axis]) as usize;
+                b.min(N_BINS - 1)
+            };
+            // The least-cost split over the three axes: (cost, axis, last bin on the left).
+            let mut split: Option<(f64, usize, usize)> = None;
+            for axis in (0..3).filter(|&a| ext[a] > 0.0) {
                 let mut counts = [0usize; N_BINS];
                 let mut boxes = [Aabb::EMPTY; N_BINS];
                 for r in prims.iter() {
-                    let b = bin_of(r.centroid);
+                    let b = bin_of(axis, r.centroid);
                     counts[b] += 1;
                     boxes[b].grow(&r.bounds);
                 }
@@ -386,7 +393,6 @@ impl Bvh {
                     right_count[i - 1] = cnt;
                 }
                 let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
-                let (mut best, mut best_cost) = (0, f64::INFINITY);
                 let area = bounds.area();
                 for i in 0..N_BINS - 1 {
                     acc.grow(&boxes[i]);
@@ -400,16 +406,25 @@ impl Bvh {
                         } else {
                             n as f64
                         };
-                    if cost < best_cost {
-                        best_cost = cost;
-                        best = i;
+                    if split.is_none_or(|(c, _, _)| cost < c) {
+                        split = Some((cost, axis, i));
                     }
                 }
-                if n <= MAX_LEAF && best_cost >= n as f64 {
+            }
+            let mid = match split {
+                None => {
+                    // All centroids coincide: no SAH split exists.
+                    if n <= MAX_LEAF {
+                        nodes.push(leaf);
+                        continue;
+                    }
+                    n / 2
+                }
+                Some((cost, _, _)) if n <= MAX_LEAF && cost >= n as f64 => {
                     nodes.push(leaf);
                     continue;
                 }
-                partition(prims, |r| bin_of(r.centroid) <= best)
+                Some((_, axis, best)) => partition(prims, |r| bin_of(axis, r.centroid) <= best),
             };
             nodes.push(Node { lo: bounds.lo, hi: bounds.hi, offset: 0, count: 0 });
             // Left child is popped next, so it becomes node idx + 1.
@@ -419,13 +434,13 @@ impl Bvh {
         let tris = refs
             .iter()
             .map(|r| {
-                let t = triangles[r.id as usize];
-                let [a, b, c] = t.map(|i| positions[i as usize]);
-                Tri { p0: a, e1: sub(b, a), e2: sub(c, a), id: r.id }
+                let [a, b, c] = triangles[r.id as usize].map(|i| positions[i as usize]);
+                Tri { p0: a, e1: sub(b, a), e2: sub(c, a) }
             })
             .collect();
+        let ids = refs.iter().map(|r| r.id).collect();
         let nodes = if refs.is_empty() { Vec::new() } else { collapse(&nodes) };
-        Ok(Bvh { nodes, tris })
+        Ok(Bvh { nodes, tris, ids })
     }
 
     /// Number of nodes.
@@ -443,7 +458,7 @@ impl Bvh {
     #[inline]
     pub fn occluded(&self, origin: [f64; 3], dir: [f64; 3], t_max: f64) -> bool {
         let mut hit = false;
-        self.traverse::<true>(origin, dir, t_max, |tri, t_max| {
+        self.traverse::<true>(origin, dir, t_max, |_, tri, t_max| {
             if intersect_tri(tri, origin, dir, t_max).is_some() {
                 hit = true;
                 return Some(0.0); // stop
@@ -504,29 +519,42 @@ impl Bvh {
             }
         });
         let inv = inv.map(|v| _mm256_loadu_ps(v.as_ptr()));
+        // 1/d × SLAB_SLACK for the far distances, as `Ray32::inv_far`
+        let inv_far = inv.map(|v| _mm256_mul_ps(v, _mm256_set1_ps(SLAB_SLACK)));
         let (o_up, o_down) = (o.map(f32_up), o.map(f32_down));
-        let slack = _mm256_set1_ps(SLAB_SLACK);
         let t_hi = _mm256_set1_ps(f32_up(t_max) * SLAB_SLACK);
         let tiny = _mm256_set1_ps(f32::MIN_POSITIVE);
         // Lanes whose rays are known to be occluded.
         let mut done = 0u8;
-        let test_leaf = |tris: &[Tri], mut lanes: u8, done: &mut u8| {
-            for tri in tris {
-                let mut shared: Option<([f64; 3], [f64; 3], f64)> = None;
-                let mut m = lanes;
-                while m != 0 {
-                    let k = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let (s, q, tq) = *shared.get_or_insert_with(|| {
-                        let s = sub(o, tri.p0);
-                        let q = cross(s, tri.e1);
-                        (s, q, dot(tri.e2, q))
-                    });
-                    if intersect_tri_from(tri, s, q, tq, dirs[k], t_max) {
-                        *done |= 1 << k;
-                        lanes &= !(1 << k);
+        // The directions in structure-of-arrays form, two halves of four lanes (zero in
+        // the inactive lanes), for the leaf test of many lanes at once.
+        let dsoa: [[__m256d; 2]; 3] = std::array::from_fn(|c| {
+            let v: [f64; PACKET] = std::array::from_fn(|k| if active >> k & 1 == 1 { dirs[k][c] } else { 0.0 });
+            [_mm256_loadu_pd(v.as_ptr()), _mm256_loadu_pd(v.as_ptr().add(4))]
+        });
+        let test_leaf = |first: usize, count: usize, mut lanes: u8, done: &mut u8| {
+            for i in first..first + count {
+                let tri = &self.tris[i];
+                let s = sub(o, tri.p0);
+                let q = cross(s, tri.e1);
+                let tq = dot(tri.e2, q);
+                let hit = if lanes.count_ones() >= LEAF_SIMD_LANES {
+                    // SAFETY: AVX2 is present (this function's contract).
+                    (unsafe { tri_lanes_avx2(tri, s, q, tq, &dsoa, t_max) }) & lanes
+                } else {
+                    let mut hit = 0u8;
+                    let mut m = lanes;
+                    while m != 0 {
+                        let k = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if intersect_tri_from(tri, s, q, tq, dirs[k], t_max) {
+                            hit |= 1 << k;
+                        }
                     }
-                }
+                    hit
+                };
+                *done |= hit;
+                lanes &= !hit;
                 if lanes == 0 {
                     return;
                 }
@@ -541,6 +569,10 @@ impl Bvh {
             sp -= 1;
             // SAFETY: every slot below `sp` was written (the root above, pushes below).
             let (ni, entered) = stack[sp].assume_init();
+            let live = entered & !done;
+            if live == 0 {
+                continue;
+            }
             let n = &self.nodes[ni as usize];
             // Plane offsets b - o of the four children, 4-wide: lower planes with the
             // origin rounded up, upper planes with it rounded down (the single-ray rounding
@@ -550,39 +582,41 @@ impl Bvh {
                 _mm_storeu_ps(diff[c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[c].as_ptr()), _mm_set1_ps(o_up[c])));
                 _mm_storeu_ps(diff[3 + c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[3 + c].as_ptr()), _mm_set1_ps(o_down[c])));
             }
+            // First the four box tests, then the leaves and the pushes.
+            let mut hits = [0u8; 4];
             for k in 0..4 {
-                let live = entered & !done;
-                if live == 0 {
-                    break;
-                }
                 if n.child[k] == EMPTY {
                     continue;
                 }
-                let mut t0 = _mm256_setzero_ps();
-                let mut t1 = t_hi;
-                for c in 0..3 {
-                    let (near, far) = if let Some((i, j)) = planes[c] {
-                        // Every lane has the same sign of d_c: planes met first and last.
-                        (_mm256_mul_ps(_mm256_broadcast_ss(&diff[i][k]), inv[c]), _mm256_mul_ps(_mm256_broadcast_ss(&diff[j][k]), inv[c]))
-                    } else {
-                        let lo = _mm256_mul_ps(_mm256_broadcast_ss(&diff[c][k]), inv[c]);
-                        let hi = _mm256_mul_ps(_mm256_broadcast_ss(&diff[3 + c][k]), inv[c]);
-                        // Sign bit of 1/d_c set: the upper plane is met first.
-                        (_mm256_blendv_ps(lo, hi, inv[c]), _mm256_blendv_ps(hi, lo, inv[c]))
-                    };
-                    let far = _mm256_mul_ps(far, slack);
-                    // max/min return the second operand on NaN: the interval stays.
-                    t0 = _mm256_max_ps(near, t0);
-                    t1 = _mm256_min_ps(far, t1);
-                }
-                let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, _mm256_add_ps(t1, tiny))) as u8 & live;
+                hits[k] = {
+                    let mut t0 = _mm256_setzero_ps();
+                    let mut t1 = t_hi;
+                    for c in 0..3 {
+                        let (near, far) = if let Some((i, j)) = planes[c] {
+                            // Every lane has the same sign of d_c: planes met first and last.
+                            (_mm256_mul_ps(_mm256_broadcast_ss(&diff[i][k]), inv[c]), _mm256_mul_ps(_mm256_broadcast_ss(&diff[j][k]), inv_far[c]))
+                        } else {
+                            let (lo, hi) = (_mm256_broadcast_ss(&diff[c][k]), _mm256_broadcast_ss(&diff[3 + c][k]));
+                            // Sign bit of 1/d_c set: the upper plane is met first.
+                            let near = _mm256_mul_ps(_mm256_blendv_ps(lo, hi, inv[c]), inv[c]);
+                            (near, _mm256_mul_ps(_mm256_blendv_ps(hi, lo, inv[c]), inv_far[c]))
+                        };
+                        // max/min return the second operand on NaN: the interval stays.
+                        t0 = _mm256_max_ps(near, t0);
+                        t1 = _mm256_min_ps(far, t1);
+                    }
+                    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, _mm256_add_ps(t1, tiny))) as u8 & live
+                };
+            }
+            for k in 0..4 {
+                let hit = hits[k] & !done;
                 if hit == 0 {
                     continue;
                 }
                 let cnt = n.count[k];
                 if cnt > 0 {
                     let s = n.child[k] as usize;
-                    test_leaf(&self.tris[s..s + cnt as usize], hit, &mut done);
+                    test_leaf(s, cnt as usize, hit, &mut done);
                     if done == active {
                         return done;
                     }
@@ -599,9 +633,9 @@ impl Bvh {
     #[inline]
     pub fn intersect(&self, origin: [f64; 3], dir: [f64; 3], t_max: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        self.traverse::<false>(origin, dir, t_max, |tri, t_max| {
+        self.traverse::<false>(origin, dir, t_max, |i, tri, t_max| {
             let (t, u, v) = intersect_tri(tri, origin, dir, t_max)?;
-            best = Some(Hit { triangle: tri.id, t, u, v });
+            best = Some(Hit { triangle: self.ids[i], t, u, v });
             Some(t)
         });
         best
@@ -612,16 +646,17 @@ impl Bvh {
     /// their box is hit and the order is the stored one; otherwise the children of a node
     /// are visited nearest box first and boxes beyond the current `t_max` are skipped.
     #[inline]
-    fn traverse<const ANY: bool>(&self, o: [f64; 3], d: [f64; 3], t_max: f64, visit: impl FnMut(&Tri, f64) -> Option<f64>) {
+    fn traverse<const ANY: bool>(&self, o: [f64; 3], d: [f64; 3], t_max: f64, visit: impl FnMut(usize, &Tri, f64) -> Option<f64>) {
         if self.nodes.is_empty() || self.tris.is_empty() {
             return;
         }
         let inv = d.map(|x| 1.0 / x);
         let fits = (0..3).all(|c| fits_f32(o[c], inv[c]));
         if fits {
-            let mut r = Ray32 { near: [0; 3], far: [3; 3], o_near: [0.0; 3], o_far: [0.0; 3], inv: [0.0; 3] };
+            let mut r = Ray32 { near: [0; 3], far: [3; 3], o_near: [0.0; 3], o_far: [0.0; 3], inv: [0.0; 3], inv_far: [0.0; 3] };
             for c in 0..3 {
                 r.inv[c] = inv[c] as f32;
+                r.inv_far[c] = r.inv[c] * SLAB_SLACK;
                 if inv[c] < 0.0 {
                     (r.near[c], r.far[c]) = (3 + c, c);
                     (r.o_near[c], r.o_far[c]) = (f32_down(o[c]), f32_up(o[c]));
@@ -640,7 +675,7 @@ impl Bvh {
     fn traverse_with<const ANY: bool>(
         &self,
         mut t_max: f64,
-        mut visit: impl FnMut(&Tri, f64) -> Option<f64>,
+        mut visit: impl FnMut(usize, &Tri, f64) -> Option<f64>,
         hit_box: impl Fn(&Node4, f64, f32) -> ([f32; 4], u32),
     ) {
         // Each node replaces its own entry by at most four; depth <= MAX_DEPTH.
@@ -661,8 +696,8 @@ impl Bvh {
                     continue;
                 }
                 let s = ci as usize;
-                for tri in &self.tris[s..s + cnt as usize] {
-                    if let Some(t) = visit(tri, t_max) {
+                for i in s..s + cnt as usize {
+                    if let Some(t) = visit(i, &self.tris[i], t_max) {
                         if t <= 0.0 {
                             return;
                         }
@@ -684,8 +719,8 @@ impl Bvh {
                     let cnt = n.count[k];
                     if cnt > 0 {
                         let s = n.child[k] as usize;
-                        for tri in &self.tris[s..s + cnt as usize] {
-                            if visit(tri, t_max).is_some() {
+                        for i in s..s + cnt as usize {
+                            if visit(i, &self.tris[i], t_max).is_some() {
                                 return;
                             }
                         }
@@ -728,7 +763,7 @@ fn hit_box4(r: &Ray32, n: &Node4, t_hi: f32) -> ([f32; 4], u32) {
         let (bn, bf) = (&n.b[r.near[c]], &n.b[r.far[c]]);
         for k in 0..4 {
             let near = (bn[k] - r.o_near[c]) * r.inv[c];
-            let far = (bf[k] - r.o_far[c]) * r.inv[c] * SLAB_SLACK;
+            let far = (bf[k] - r.o_far[c]) * r.inv_far[c];
             t0[k] = if near > t0[k] { near } else { t0[k] };
             t1[k] = if far < t1[k] { far } else { t1[k] };
         }
@@ -826,6 +861,61 @@ fn intersect_tri_from(tri: &Tri, s: [f64; 3], q: [f64; 3], tq: f64, d: [f64; 3],
     t > 0.0 && t < t_max
 }
 
+/// Live lanes from which a packet's leaf test runs all eight lanes in SIMD
+/// ([`tri_lanes_avx2`]); below it, lane by lane.
+const LEAF_SIMD_LANES: u32 = 3;
+
+/// [`intersect_tri_from`] for the eight directions of a packet at once (`d`: x, y, z, each
+/// two halves of four lanes): bit `k` is set when lane `k` hits. The same `f64` operations
+/// in the same order (separate multiplies and adds, no fused multiply-add; IEEE division),
+/// so each bit equals [`intersect_tri_from`]'s answer for that lane.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tri_lanes_avx2(
+    tri: &Tri,
+    s: [f64; 3],
+    q: [f64; 3],
+    tq: f64,
+    d: &[[std::arch::x86_64::__m256d; 2]; 3],
+    t_max: f64,
+) -> u8 {
+    use std::arch::x86_64::*;
+    let e1 = tri.e1.map(|x| _mm256_set1_pd(x));
+    let e2 = tri.e2.map(|x| _mm256_set1_pd(x));
+    let s = s.map(|x| _mm256_set1_pd(x));
+    let q = q.map(|x| _mm256_set1_pd(x));
+    let (tq, t_max) = (_mm256_set1_pd(tq), _mm256_set1_pd(t_max));
+    let (zero, one, inf) = (_mm256_setzero_pd(), _mm256_set1_pd(1.0), _mm256_set1_pd(f64::INFINITY));
+    let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+    let mul = |a, b| _mm256_mul_pd(a, b);
+    let add = |a, b| _mm256_add_pd(a, b);
+    let mut out = 0u8;
+    for h in 0..2 {
+        let (dx, dy, dz) = (d[0][h], d[1][h], d[2][h]);
+        // p = d × e2, det = e1 · p (cross and dot as written in `cross` and `dot`)
+        let p = [
+            _mm256_sub_pd(mul(dy, e2[2]), mul(dz, e2[1])),
+            _mm256_sub_pd(mul(dz, e2[0]), mul(dx, e2[2])),
+            _mm256_sub_pd(mul(dx, e2[1]), mul(dy, e2[0])),
+        ];
+        let det = add(add(mul(e1[0], p[0]), mul(e1[1], p[1])), mul(e1[2], p[2]));
+        // det ≠ 0 and finite (false for NaN)
+        let ok = _mm256_and_pd(_mm256_cmp_pd::<_CMP_NEQ_OQ>(det, zero), _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(det, abs), inf));
+        let inv = _mm256_div_pd(one, det);
+        let u = mul(add(add(mul(s[0], p[0]), mul(s[1], p[1])), mul(s[2], p[2])), inv);
+        let ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(u, zero), _mm256_cmp_pd::<_CMP_LE_OQ>(u, one)));
+        let v = mul(add(add(mul(dx, q[0]), mul(dy, q[1])), mul(dz, q[2])), inv);
+        let ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(v, zero), _mm256_cmp_pd::<_CMP_LE_OQ>(add(u, v), one)));
+        let t = mul(tq, inv);
+        let ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(t, zero), _mm256_cmp_pd::<_CMP_LT_OQ>(t, t_max)));
+        out |= (_mm256_movemask_pd(ok) as u8) << (4 * h);
+    }
+    out
+}
+
 /// An order of `dirs` (unit vectors) in which consecutive directions are close: sorted by
 /// the Morton code of their octahedral map (Z. H. Cigolle et al., "A survey of efficient
 /// representations for independent unit vectors", JCGT 3(2), 2014, §3.2), so each run of
@@ -865,11 +955,80 @@ pub fn brute_force_intersect(
     let mut best: Option<Hit> = None;
     for (f, t) in triangles.iter().enumerate() {
         let [a, b, c] = t.map(|i| positions[i as usize]);
-        let tri = Tri { p0: a, e1: sub(b, a), e2: sub(c, a), id: f as u32 };
+        let tri = Tri { p0: a, e1: sub(b, a), e2: sub(c, a) };
         let lim = best.map_or(t_max, |h| h.t);
         if let Some((t, u, v)) = intersect_tri(&tri, origin, dir, lim) {
             best = Some(Hit { triangle: f as u32, t, u, v });
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The eight-lane leaf test gives each lane the scalar test's answer, on the cases where
+    /// rounding decides: integer triangles and origins with integer directions, so that
+    /// rays pass exactly through vertices, edge midpoints and centroids (u = 0, v = 0,
+    /// u + v = 1), lie in the triangle's plane (det = 0), or end exactly at the hit
+    /// (t = t_max); zero-area triangles; and non-finite direction components.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn eight_lane_leaf_test_equals_the_scalar_test_lane_by_lane() {
+        use std::arch::x86_64::_mm256_loadu_pd;
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut int = |lo: i64, hi: i64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (lo + (state % (hi - lo + 1) as u64) as i64) as f64
+        };
+        let (mut hits, mut misses) = (0, 0);
+        for r in 0..20_000 {
+            let p: [[f64; 3]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| int(-2, 2)));
+            let tri = Tri { p0: p[0], e1: sub(p[1], p[0]), e2: sub(p[2], p[0]) };
+            let o: [f64; 3] = std::array::from_fn(|_| int(-3, 3));
+            let mut dirs = [[0.0f64; 3]; PACKET];
+            for (k, d) in dirs.iter_mut().enumerate() {
+                // Lanes 0–2 at random; the others aimed at a vertex (2 p_a − 2o), the middle of
+                // an edge (p_a + p_b − 2o) or the centroid (Σ p − 3o), exactly.
+                let (a, b) = ((k + r) % 3, (k + r + 1 + r / 3 % 2) % 3);
+                *d = match k {
+                    0..=2 => std::array::from_fn(|_| int(-2, 2)),
+                    3 | 4 => std::array::from_fn(|c| 2.0 * p[a][c] - 2.0 * o[c]),
+                    5 | 6 => std::array::from_fn(|c| p[a][c] + p[b][c] - 2.0 * o[c]),
+                    _ => std::array::from_fn(|c| p[0][c] + p[1][c] + p[2][c] - 3.0 * o[c]),
+                };
+                if r % 97 == 0 && k == 3 {
+                    d[r % 3] = [f64::INFINITY, f64::NAN, f64::NEG_INFINITY][r % 3];
+                }
+                if r % 5 == 0 {
+                    // Scaled by a non-power of two: rounding in every product.
+                    *d = d.map(|x| x * 0.1);
+                }
+            }
+            let t_max = [f64::INFINITY, 1.0, 0.5, 2.0][r % 4];
+            let s = sub(o, tri.p0);
+            let q = cross(s, tri.e1);
+            let tq = dot(tri.e2, q);
+            let soa: [[_; 2]; 3] = std::array::from_fn(|c| {
+                let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
+                // SAFETY: AVX2 is present (checked above); v holds 8 values.
+                unsafe { [_mm256_loadu_pd(v.as_ptr()), _mm256_loadu_pd(v.as_ptr().add(4))] }
+            });
+            // SAFETY: AVX2 is present (checked above).
+            let got = unsafe { tri_lanes_avx2(&tri, s, q, tq, &soa, t_max) };
+            for (k, d) in dirs.iter().enumerate() {
+                let want = intersect_tri_from(&tri, s, q, tq, *d, t_max);
+                assert_eq!(got >> k & 1 == 1, want, "case {r}, lane {k}: o {o:?}, d {d:?}, triangle {p:?}, t_max {t_max}");
+                assert_eq!(want, intersect_tri(&tri, o, *d, t_max).is_some(), "case {r}, lane {k}: the two scalar tests");
+                if want { hits += 1 } else { misses += 1 }
+            }
+        }
+        assert!(hits > 20_000 && misses > 20_000, "{hits} hits, {misses} misses: the test would prove little");
+    }
 }
