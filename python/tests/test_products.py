@@ -2,8 +2,9 @@
 
 Oracles: sympy ``real_gaunt`` (exact rationals × square roots; its real basis is ylm's with
 the Condon–Shortley phase, checked below), brute-force quadrature of F·G·y_k with ylm.sh on
-an exact Gauss–Legendre grid, numpy's Legendre module for kernel integrals, scipy ``quad``
-for the zonal coefficients of caps and hemispheres (in the light's own frame), and
+an exact Gauss–Legendre grid, numpy's Legendre module and scipy ``quad`` for kernel
+integrals, the closed-form integrals of scipy's Legendre polynomials for the zonal
+coefficients of caps and hemispheres (in the light's own frame), and
 DirectXMath's published normalisation. Tolerances: float64 rounding (1e-13) for exact
 paths; 1e-12 against sympy evaluated to 30 digits.
 """
@@ -190,18 +191,26 @@ class TestKernels:
             ylm.convolve(rand(4), ylm.kernels.clamped_cosine(2))
 
 
-def zonal_quad(fun, l_max, points=()):
-    """k_l0 = 2π √((2l+1)/4π) ∫ fun(t) P_l(t) dt by scipy quad."""
-    return np.array([2 * np.pi * math.sqrt((2 * l + 1) / (4 * np.pi))
-                     * integrate.quad(lambda t: fun(t) * special.eval_legendre(l, t), -1, 1, points=points, limit=200, epsabs=1e-14)[0]
+def zonal_piecewise(pieces, l_max):
+    """k_l0 = 2π √((2l+1)/4π) ∫ f(t) P_l(t) dt for f piecewise constant, ``pieces`` a list of
+    (a, b, value) on [-1, 1], in closed form by (2l+1) P_l = P'_{l+1} − P'_{l−1} with scipy's
+    Legendre polynomials (no quadrature: quad's error estimate fails at rounding level here)."""
+    P = special.eval_legendre
+
+    def integral(l, a, b):
+        if l == 0:
+            return b - a
+        return ((P(l + 1, b) - P(l - 1, b)) - (P(l + 1, a) - P(l - 1, a))) / (2 * l + 1)
+
+    return np.array([2 * np.pi * math.sqrt((2 * l + 1) / (4 * np.pi)) * sum(v * integral(l, a, b) for a, b, v in pieces)
                      for l in range(l_max + 1)])
 
 
 class TestLights:
-    def test_cone_matches_quadrature_in_its_frame(self):
+    def test_cone_matches_the_closed_form_in_its_frame(self):
         L, alpha = 10, 0.4
         d = np.array([0.2, -0.5, 0.8])
-        k = zonal_quad(lambda t: float(t > math.cos(alpha)), L, points=[math.cos(alpha)])
+        k = zonal_piecewise([(math.cos(alpha), 1.0, 1.0)], L)
         rot = ylm.Rotation.from_matrix(_frame(d), L)
         np.testing.assert_allclose(ylm.lights.cone(d, alpha, L), rot.apply_zonal(k), atol=1e-12)
 
@@ -220,10 +229,10 @@ class TestLights:
         with pytest.raises(ArgumentError):
             ylm.lights.sphere(c, 6.0, 6)
 
-    def test_hemisphere_matches_quadrature(self):
+    def test_hemisphere_matches_the_closed_form(self):
         L = 9
         up = np.array([0.0, 0.0, 1.0])
-        k = zonal_quad(lambda t: 2.0 if t > 0 else 0.5, L, points=[0.0])
+        k = zonal_piecewise([(0.0, 1.0, 2.0), (-1.0, 0.0, 0.5)], L)
         got = ylm.lights.hemisphere(up, L, top=2.0, bottom=0.5)
         want = np.zeros((L + 1) ** 2)
         want[[l * (l + 1) for l in range(L + 1)]] = k
