@@ -294,7 +294,6 @@ impl ShtPlan {
         // 1/ε_l, l > m
         let ie = |l: usize| rs[l - m] * rs[l + m] * sq[2 * l - 1] * sq[2 * l + 1];
         col.rec.clear();
-        col.rec4.clear();
         col.d.clear();
         col.d.push(1.0);
         let (mut d_prev, mut d_cur) = (1.0f64, 1.0f64);
@@ -311,7 +310,6 @@ impl ShtPlan {
             let q = d_cur / d_next;
             let (ak, bk) = (a_big * q, b_big * q);
             col.rec.push([ak, bk]);
-            col.rec4.push([ak, ak, ak, ak, bk, bk, bk, bk]);
             col.d.push(d_next);
             d_prev = d_cur;
             d_cur = d_next;
@@ -419,26 +417,23 @@ impl ShtPlan {
         let s = self.scale(m);
         let (cpos, cneg) = coeffs;
         // per k and channel: D_k (c_{m+2k} ε_{m+2k+1} + c_{m+2k+2} ε_{m+2k+2}) and
-        // D_k c_{m+2k+1}, each for (l, m) and (l, −m)
-        // (each value repeated in four lanes, so that the AVX2 kernel multiplies from memory
-        // instead of broadcasting: a broadcast costs two µops on the FMA ports of some CPUs)
-        let mut coef: Vec<[[[f64; 4]; 4]; CG]> = Vec::with_capacity(col.kmax + 1);
+        // D_k c_{m+2k+1}, each for (l, m) and (l, −m). One value each: the AVX2 kernel
+        // broadcasts them from memory (a load µop), which keeps the table of a column at
+        // l_max 1024 in L1 (16 KB per channel; 64 KB when each was stored four times).
+        let mut coef: Vec<[[f64; 4]; CG]> = Vec::with_capacity(col.kmax + 1);
         for k in 0..=col.kmax {
             let (j, d) = (2 * k * c, s * col.d[k]);
             let (e1, e2) = (col.eps[2 * k + 1], col.eps[2 * k + 2]);
             let (p, q) = (&cpos[j..j + 3 * c], &cneg[j..j + 3 * c]);
-            let mut v = [[[0.0; 4]; 4]; CG];
+            let mut v = [[0.0; 4]; CG];
             for (g, vg) in v.iter_mut().enumerate() {
                 let ch = ch0 + g;
-                let vals = [
+                *vg = [
                     d * (p[ch] * e1 + p[2 * c + ch] * e2),
                     d * (q[ch] * e1 + q[2 * c + ch] * e2),
                     d * p[c + ch],
                     d * q[c + ch],
                 ];
-                for (x, val) in vg.iter_mut().zip(vals) {
-                    *x = [val; 4];
-                }
             }
             coef.push(v);
         }
@@ -456,7 +451,7 @@ impl ShtPlan {
                     for (a, cf) in acc.iter_mut().zip(&coef[k]) {
                         for q in 0..4 {
                             for w in 0..W {
-                                a[q][w] += v[w] * cf[q][0];
+                                a[q][w] += v[w] * cf[q];
                             }
                         }
                     }
@@ -465,7 +460,7 @@ impl ShtPlan {
             if let Some((k0, l0, l1)) = start {
                 if self.simd {
                     // SAFETY: `simd` is set only where avx2::available() said so.
-                    unsafe { avx2::synth::<CG>(&col.rec4, &coef, &t, k0, &l0, &l1, &mut acc) };
+                    unsafe { avx2::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
                 } else {
                     synth_kernel::<CG>(&col.rec, &coef, &t, k0, l0, l1, &mut acc);
                 }
@@ -811,7 +806,7 @@ impl ShtPlan {
             if let Some((k0, l0, l1)) = start {
                 if self.simd {
                     // SAFETY: `simd` is set only where avx2::available() said so.
-                    unsafe { avx2::anal::<CG>(&col.rec4, &t, &x, k0, &l0, &l1, &mut part) };
+                    unsafe { avx2::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
                 } else {
                     anal_kernel::<CG>(&col.rec, &t, &x, k0, l0, l1, &mut part);
                 }
@@ -846,8 +841,6 @@ struct Column {
     kmax: usize,
     /// (a_k, b_k), k = 0..K: λ_{k+1} = (a_k t + b_k) λ_k + λ_{k−1}
     rec: Vec<[f64; 2]>,
-    /// (a_k, a_k, a_k, a_k, b_k, b_k, b_k, b_k): `rec` in four lanes for the AVX2 kernels
-    rec4: Vec<[f64; 8]>,
     /// D_k, k = 0..=K: $\bar P_{m+2k+1}^m = z D_k \lambda_k$
     d: Vec<f64>,
     /// ε_{m+j}, j = 0..=2K+3
@@ -872,7 +865,7 @@ fn step(r: [f64; 2], t: &[f64; W], l0: &mut [f64; W], l1: &mut [f64; W]) {
 #[inline(always)]
 fn synth_kernel<const CG: usize>(
     rec: &[[f64; 2]],
-    coef: &[[[[f64; 4]; 4]; CG]],
+    coef: &[[[f64; 4]; CG]],
     t: &[f64; W],
     k0: usize,
     mut l0: [f64; W],
@@ -887,7 +880,7 @@ fn synth_kernel<const CG: usize>(
         for g in 0..CG {
             for q in 0..4 {
                 for w in 0..W {
-                    a[g][q][w] = l0[w].mul_add(cf[g][q][0], a[g][q][w]);
+                    a[g][q][w] = l0[w].mul_add(cf[g][q], a[g][q][w]);
                 }
             }
         }
@@ -1192,8 +1185,8 @@ mod avx2 {
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn synth<const CG: usize>(
-        rec: &[[f64; 8]],
-        coef: &[[[[f64; 4]; 4]; CG]],
+        rec: &[[f64; 2]],
+        coef: &[[[f64; 4]; CG]],
         t: &[f64; W],
         k0: usize,
         l0: &[f64; W],
@@ -1205,8 +1198,8 @@ mod avx2 {
         const { assert!(W == 8) };
         let cp = coef.as_ptr() as *const f64;
         let rp = rec.as_ptr() as *const f64;
-        // SAFETY: every lane array holds W = 8 values; coef has kmax + 1 rows of 16 CG values
-        // and rec at least kmax rows of 8 (asserted above).
+        // SAFETY: every lane array holds W = 8 values; coef has kmax + 1 rows of 4 CG values
+        // and rec at least kmax rows of 2 (asserted above).
         unsafe {
             let (ta, tb) = halves(t);
             let (mut p0a, mut p0b) = halves(l0);
@@ -1221,16 +1214,16 @@ mod avx2 {
                 }
             }
             for k in k0..kmax {
-                let cf = cp.add(k * 16 * CG);
+                let cf = cp.add(k * 4 * CG);
                 for g in 0..CG {
                     for q in 0..4 {
-                        let c = _mm256_loadu_pd(cf.add((g * 4 + q) * 4));
+                        let c = _mm256_broadcast_sd(&*cf.add(g * 4 + q));
                         a[g][q][0] = _mm256_fmadd_pd(p0a, c, a[g][q][0]);
                         a[g][q][1] = _mm256_fmadd_pd(p0b, c, a[g][q][1]);
                     }
                 }
-                let r = rp.add(8 * k);
-                let (ra, rb) = (_mm256_loadu_pd(r), _mm256_loadu_pd(r.add(4)));
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
                 let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
                 let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
                 p1a = p0a;
@@ -1238,10 +1231,10 @@ mod avx2 {
                 p0a = na;
                 p0b = nb;
             }
-            let cf = cp.add(kmax * 16 * CG);
+            let cf = cp.add(kmax * 4 * CG);
             for g in 0..CG {
                 for q in 0..4 {
-                    let c = _mm256_loadu_pd(cf.add((g * 4 + q) * 4));
+                    let c = _mm256_broadcast_sd(&*cf.add(g * 4 + q));
                     _mm256_storeu_pd(acc[g][q].as_mut_ptr(), _mm256_fmadd_pd(p0a, c, a[g][q][0]));
                     _mm256_storeu_pd(
                         acc[g][q].as_mut_ptr().add(4),
@@ -1259,7 +1252,7 @@ mod avx2 {
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn anal<const CG: usize>(
-        rec: &[[f64; 8]],
+        rec: &[[f64; 2]],
         t: &[f64; W],
         x: &[[[f64; W]; 4]; CG],
         k0: usize,
@@ -1273,7 +1266,7 @@ mod avx2 {
         let rp = rec.as_ptr() as *const f64;
         let pp = part.as_mut_ptr() as *mut f64;
         // SAFETY: all lane arrays hold W = 8 values; part has kmax + 1 rows of 16 CG values
-        // and rec at least kmax rows of 8 (asserted above).
+        // and rec at least kmax rows of 2 (asserted above).
         unsafe {
             let (ta, tb) = halves(t);
             let (mut p0a, mut p0b) = halves(l0);
@@ -1299,8 +1292,8 @@ mod avx2 {
                 if k == kmax {
                     break;
                 }
-                let r = rp.add(8 * k);
-                let (ra, rb) = (_mm256_loadu_pd(r), _mm256_loadu_pd(r.add(4)));
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
                 let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
                 let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
                 p1a = p0a;
@@ -1321,8 +1314,8 @@ mod avx2 {
     }
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn synth<const CG: usize>(
-        _: &[[f64; 8]],
-        _: &[[[[f64; 4]; 4]; CG]],
+        _: &[[f64; 2]],
+        _: &[[[f64; 4]; CG]],
         _: &[f64; W],
         _: usize,
         _: &[f64; W],
@@ -1333,7 +1326,7 @@ mod avx2 {
     }
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn anal<const CG: usize>(
-        _: &[[f64; 8]],
+        _: &[[f64; 2]],
         _: &[f64; W],
         _: &[[[f64; W]; 4]; CG],
         _: usize,
