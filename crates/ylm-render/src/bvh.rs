@@ -569,6 +569,10 @@ impl Bvh {
             sp -= 1;
             // SAFETY: every slot below `sp` was written (the root above, pushes below).
             let (ni, entered) = stack[sp].assume_init();
+            let live = entered & !done;
+            if live == 0 {
+                continue;
+            }
             let n = &self.nodes[ni as usize];
             // Plane offsets b - o of the four children, 4-wide: lower planes with the
             // origin rounded up, upper planes with it rounded down (the single-ray rounding
@@ -578,37 +582,41 @@ impl Bvh {
                 _mm_storeu_ps(diff[c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[c].as_ptr()), _mm_set1_ps(o_up[c])));
                 _mm_storeu_ps(diff[3 + c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[3 + c].as_ptr()), _mm_set1_ps(o_down[c])));
             }
+            // First the four box tests, then the leaves and the pushes.
+            let mut hits = [0u8; 4];
             for k in 0..4 {
-                let live = entered & !done;
-                if live == 0 {
-                    break;
-                }
                 if n.child[k] == EMPTY {
                     continue;
                 }
-                let mut t0 = _mm256_setzero_ps();
-                let mut t1 = t_hi;
-                for c in 0..3 {
-                    let (near, far) = if let Some((i, j)) = planes[c] {
-                        // Every lane has the same sign of d_c: planes met first and last.
-                        (_mm256_mul_ps(_mm256_broadcast_ss(&diff[i][k]), inv[c]), _mm256_mul_ps(_mm256_broadcast_ss(&diff[j][k]), inv_far[c]))
-                    } else {
-                        let (lo, hi) = (_mm256_broadcast_ss(&diff[c][k]), _mm256_broadcast_ss(&diff[3 + c][k]));
-                        // Sign bit of 1/d_c set: the upper plane is met first.
-                        let near = _mm256_mul_ps(_mm256_blendv_ps(lo, hi, inv[c]), inv[c]);
-                        (near, _mm256_mul_ps(_mm256_blendv_ps(hi, lo, inv[c]), inv_far[c]))
-                    };
-                    // max/min return the second operand on NaN: the interval stays.
-                    t0 = _mm256_max_ps(near, t0);
-                    t1 = _mm256_min_ps(far, t1);
-                }
-                let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, _mm256_add_ps(t1, tiny))) as u8 & live;
+                hits[k] = {
+                    let mut t0 = _mm256_setzero_ps();
+                    let mut t1 = t_hi;
+                    for c in 0..3 {
+                        let (near, far) = if let Some((i, j)) = planes[c] {
+                            // Every lane has the same sign of d_c: planes met first and last.
+                            (_mm256_mul_ps(_mm256_broadcast_ss(&diff[i][k]), inv[c]), _mm256_mul_ps(_mm256_broadcast_ss(&diff[j][k]), inv_far[c]))
+                        } else {
+                            let (lo, hi) = (_mm256_broadcast_ss(&diff[c][k]), _mm256_broadcast_ss(&diff[3 + c][k]));
+                            // Sign bit of 1/d_c set: the upper plane is met first.
+                            let near = _mm256_mul_ps(_mm256_blendv_ps(lo, hi, inv[c]), inv[c]);
+                            (near, _mm256_mul_ps(_mm256_blendv_ps(hi, lo, inv[c]), inv_far[c]))
+                        };
+                        // max/min return the second operand on NaN: the interval stays.
+                        t0 = _mm256_max_ps(near, t0);
+                        t1 = _mm256_min_ps(far, t1);
+                    }
+                    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, _mm256_add_ps(t1, tiny))) as u8 & live
+                };
+            }
+            for k in 0..4 {
+                let hit = hits[k] & !done;
                 if hit == 0 {
                     continue;
                 }
                 let cnt = n.count[k];
                 if cnt > 0 {
-                    test_leaf(n.child[k] as usize, cnt as usize, hit, &mut done);
+                    let s = n.child[k] as usize;
+                    test_leaf(s, cnt as usize, hit, &mut done);
                     if done == active {
                         return done;
                     }
