@@ -582,7 +582,8 @@ impl Bvh {
                 _mm_storeu_ps(diff[c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[c].as_ptr()), _mm_set1_ps(o_up[c])));
                 _mm_storeu_ps(diff[3 + c].as_mut_ptr(), _mm_sub_ps(_mm_load_ps(n.b[3 + c].as_ptr()), _mm_set1_ps(o_down[c])));
             }
-            // First the four box tests, then the leaves and the pushes.
+            // First the four box tests (independent of one another, so they overlap), then
+            // the leaves and the pushes: the code measured in bench/RESULTS.md, session 16.
             let mut hits = [0u8; 4];
             for k in 0..4 {
                 if n.child[k] == EMPTY {
