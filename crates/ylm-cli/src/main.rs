@@ -226,6 +226,12 @@ enum Command {
         /// Seconds between checkpoints (negative: only on Ctrl-C).
         #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         checkpoint_every: f64,
+        /// Memory, in GiB, for the occluded rays' hits kept between passes, so that the
+        /// bounces and the glossy pass cast no rays of their own (24 bytes per occluded ray;
+        /// vertices that do not fit are cast again; 0: keep none). The result does not
+        /// depend on it.
+        #[arg(long, default_value_t = 2.0)]
+        hit_cache: f64,
         /// No progress bar.
         #[arg(long)]
         no_progress: bool,
@@ -341,7 +347,7 @@ fn main() -> ExitCode {
             &output,
         ),
         Command::Convert { input, to, from, truncate, output } => convert::run(&input, &to, from.as_deref(), truncate, &output),
-        Command::Prt { mesh, l_max, mode, bounces, glossy, texels, texel_padding, rays, albedo, mesh_colours, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, no_progress, interrupt_after, output } => prt::run(
+        Command::Prt { mesh, l_max, mode, bounces, glossy, texels, texel_padding, rays, albedo, mesh_colours, offset, up, no_cs_phase, threads: th, restart, checkpoint_every, hit_cache, no_progress, interrupt_after, output } => prt::run(
             &mesh,
             &prt::Options {
                 l_max,
@@ -360,6 +366,7 @@ fn main() -> ExitCode {
                 progress: !no_progress,
                 restart,
                 checkpoint_every,
+                hit_cache_bytes: if hit_cache.is_finite() && hit_cache > 0.0 { (hit_cache * (1u64 << 30) as f64).min(usize::MAX as f64) as usize } else { 0 },
                 interrupt_after,
             },
             &output,

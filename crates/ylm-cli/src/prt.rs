@@ -180,6 +180,8 @@ pub struct Options {
     pub progress: bool,
     pub restart: bool,
     pub checkpoint_every: f64,
+    /// Bytes kept of the occluded rays' hits between passes (`ylm_render::HitCache`).
+    pub hit_cache_bytes: usize,
     /// Also bake per-texel transfer on a (W, H) atlas over the mesh's UV layout.
     pub texels: Option<(usize, usize)>,
     /// Gutter of the atlas, in texels.
@@ -431,6 +433,19 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
     let save_every = Duration::from_secs_f64(opts.checkpoint_every.max(0.0));
     let t_bake = Instant::now();
     let segment = (ylm_render::transfer::CHUNK * opts.threads.resolve() * 8).max(nv / 100).max(1);
+    // the occluded rays the later passes read back instead of casting them again: the
+    // bounces and the interreflected glossy pass need their hits, the shadowed glossy pass
+    // only which are occluded; the texels' bounce reads the texels' shadowed pass
+    let vertex_record = match (opts.mode, opts.glossy) {
+        (Mode::Interreflected, _) if n_vertex_passes > 1 => Some(ylm_render::HitRecord::Hits),
+        (Mode::Shadowed, true) => Some(ylm_render::HitRecord::Occlusion),
+        _ => None,
+    };
+    let vertex_hits = vertex_record.map(|r| ylm_render::HitCache::for_vertices(&plan, r, opts.hit_cache_bytes));
+    let texel_hits = match (&atlas, n_texel_passes) {
+        (Some(a), 2) => Some(ylm_render::HitCache::for_points(a.points(), ylm_render::HitRecord::Hits, opts.hit_cache_bytes)),
+        _ => None,
+    };
     // the diffuse total the glossy interreflected pass gathers, summed once it is needed
     let mut diffuse_total: Option<Vec<f64>> = None;
     // what the texels' bounce gathers: the vertex passes before the last, summed
@@ -480,7 +495,8 @@ pub fn run(mesh_path: &Path, opts: &Options, output: &Path) -> Result<(), String
                 (_, 0) => Pass::Shadowed,
                 _ => Pass::Bounce { previous: &ck.passes[k - 1] },
             };
-            let ctl = BakeControl { threads: opts.threads, progress: Some(&progress), cancel: Some(&cancel) };
+            let hits = if texel_pass { texel_hits.as_ref() } else { vertex_hits.as_ref() };
+            let ctl = BakeControl { threads: opts.threads, progress: Some(&progress), cancel: Some(&cancel), hits };
             let r = if INTERRUPTED.load(Ordering::SeqCst) {
                 Err(ylm_render::RenderError::Cancelled)
             } else if let (true, Some(a)) = (texel_pass, &atlas) {

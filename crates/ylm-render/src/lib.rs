@@ -38,4 +38,4 @@ pub use bvh::{Bvh, Hit};
 pub use camera::Camera;
 pub use error::RenderError;
 pub use texels::{TexelAtlas, TexelTransfer};
-pub use transfer::{Albedo, BakeControl, Pass, SurfacePoint, TransferKind, TransferOptions, TransferPlan};
+pub use transfer::{Albedo, BakeControl, HitCache, HitRecord, Pass, SurfacePoint, TransferKind, TransferOptions, TransferPlan};

@@ -79,6 +79,21 @@
 //!
 //! Vertices with a zero normal (no triangle uses them, see `ylm_io::mesh`) get a zero row.
 //!
+//! # Casting each ray once
+//!
+//! A site's sample rays are the same in every pass: the shadowed pass needs to know which
+//! are occluded, a bounce needs the closest hit of each occluded one, and a glossy pass
+//! needs one or the other. A [`HitCache`] ([`BakeControl::hits`]) records, per site, the
+//! occluded rays in sample order (24 bytes each, with their closest hits), the first time
+//! a pass casts them; later passes read them back and cast nothing. The rays are cast as
+//! packets of shadow rays ([`crate::bvh::Bvh::occluded_packet`]) and then, only for the
+//! occluded ones, as single closest-hit rays, which costs less than a closest-hit ray for
+//! every direction when most are unoccluded. With the cache an interreflected bake of
+//! $N_b$ bounces, or a shadowed bake with its glossy matrices, casts one set of rays
+//! instead of $1 + N_b$ or two. The cache keeps at most its byte budget
+//! ([`DEFAULT_HIT_CACHE_BYTES`] in [`TransferPlan::bake`]); a site that does not fit is
+//! cast again by each pass. The result is the same bits with or without it.
+//!
 //! # Colour: C channels
 //!
 //! With an albedo per colour channel ([`Albedo::UniformChannels`],
@@ -129,7 +144,9 @@ use crate::error::RenderError;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::ops::Range;
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::OnceLock;
 use ylm_core::{ShEval, Threads};
 use ylm_io::mesh::Mesh;
 
@@ -254,6 +271,10 @@ pub struct BakeControl<'a> {
     /// When set to `true` (by another thread), the bake stops at the next check (every
     /// 16 vertices) with [`RenderError::Cancelled`].
     pub cancel: Option<&'a AtomicBool>,
+    /// Where the rays of each site are recorded the first time they are cast and read back
+    /// by later passes over the same sites ([`HitCache`]; module docs, "Casting each ray
+    /// once"). Results are the same bits with or without it.
+    pub hits: Option<&'a HitCache>,
 }
 
 impl std::fmt::Debug for BakeControl<'_> {
@@ -262,6 +283,7 @@ impl std::fmt::Debug for BakeControl<'_> {
             .field("threads", &self.threads)
             .field("progress", &self.progress.is_some())
             .field("cancel", &self.cancel.map(|c| c.load(Ordering::Relaxed)))
+            .field("hits", &self.hits)
             .finish()
     }
 }
@@ -524,7 +546,8 @@ impl TransferPlan {
     /// (V, n) or (V, n, C).
     ///
     /// # Errors
-    /// [`RenderError::InvalidArgument`] for a range outside `0..V`;
+    /// [`RenderError::InvalidArgument`] for a range outside `0..V`, or a
+    /// [`BakeControl::hits`] cache for other sites;
     /// [`RenderError::ShapeMismatch`] for `out` or `previous`; [`RenderError::Cancelled`]
     /// (the rows of `range` are then incomplete).
     pub fn bake_range(&self, pass: Pass<'_>, range: Range<usize>, out: &mut [f64], ctl: &BakeControl<'_>) -> Result<(), RenderError> {
@@ -561,6 +584,9 @@ impl TransferPlan {
     /// bounces are linear in the pass they gather, so the sum of a point's $N_b$ bounces is
     /// one bounce of that sum). The vertex passes are baked first.
     ///
+    /// [`BakeControl::hits`], if given, is a cache for `points`; the vertex passes cast
+    /// their rays into one of their own.
+    ///
     /// # Errors
     /// As [`Self::bake_points_range`].
     pub fn bake_points(&self, points: &[SurfacePoint], kind: TransferKind, ctl: &BakeControl<'_>) -> Result<Vec<f64>, RenderError> {
@@ -572,8 +598,19 @@ impl TransferPlan {
             TransferKind::Unshadowed => self.run_pass(Pass::Unshadowed, sites, 0..np, &mut out, ctl, 0, np)?,
             TransferKind::Shadowed | TransferKind::Interreflected { bounces: 0 } => self.run_pass(Pass::Shadowed, sites, 0..np, &mut out, ctl, 0, np)?,
             TransferKind::Interreflected { bounces } => {
-                // vertex passes T^0..T^{N_b - 1} (the last bounce is not needed), then the points
-                let (gather, extra) = self.points_gather(bounces, ctl, 2 * np)?;
+                // vertex passes T^0..T^{N_b - 1} (the last bounce is not needed), with their
+                // own rays, then the points, whose bounce reads their shadowed pass's rays
+                let vertex_ctl = BakeControl { hits: None, ..*ctl };
+                let (gather, extra) = self.points_gather(bounces, &vertex_ctl, 2 * np)?;
+                let own;
+                let ctl = match ctl.hits {
+                    Some(_) => *ctl,
+                    None => {
+                        own = HitCache::for_points(points, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
+                        BakeControl { hits: Some(&own), ..*ctl }
+                    }
+                };
+                let ctl = &ctl;
                 let total = extra + 2 * np;
                 self.run_pass(Pass::Shadowed, sites, 0..np, &mut out, ctl, extra, total)?;
                 let mut bounce = vec![0.0; np * n];
@@ -680,6 +717,16 @@ impl TransferPlan {
             TransferKind::Unshadowed | TransferKind::Shadowed => 1,
             TransferKind::Interreflected { bounces } => 1 + bounces,
         };
+        // the bounces read the shadowed pass's rays back
+        let own;
+        let ctl = match (ctl.hits, n_passes > 1) {
+            (None, true) => {
+                own = HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
+                BakeControl { hits: Some(&own), ..*ctl }
+            }
+            _ => *ctl,
+        };
+        let ctl = &ctl;
         let total = nv * n_passes + later;
         let mut passes: Vec<Vec<f64>> = Vec::with_capacity(n_passes);
         for k in 0..n_passes {
@@ -708,7 +755,17 @@ impl TransferPlan {
             TransferKind::Unshadowed => self.run_pass(Pass::GlossyUnshadowed, Sites::Vertices, 0..nv, &mut out, ctl, 0, nv)?,
             TransferKind::Shadowed => self.run_pass(Pass::GlossyShadowed, Sites::Vertices, 0..nv, &mut out, ctl, 0, nv)?,
             TransferKind::Interreflected { bounces } => {
-                // the diffuse total, exactly as `bake` sums it, then the glossy pass
+                // the diffuse total, exactly as `bake` sums it, then the glossy pass, all
+                // from one set of rays
+                let own;
+                let ctl = match ctl.hits {
+                    Some(_) => *ctl,
+                    None => {
+                        own = HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
+                        BakeControl { hits: Some(&own), ..*ctl }
+                    }
+                };
+                let ctl = &ctl;
                 let diffuse = sum_passes(&self.diffuse_passes(kind, ctl, nv)?);
                 let total = nv * (bounces + 2);
                 self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, Sites::Vertices, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
@@ -753,6 +810,23 @@ impl TransferPlan {
                 return Err(RenderError::ShapeMismatch { what: format!("{what} ({nv}, {})", self.shape_tail()), expected: nv * self.row_len(), got: p.len() });
             }
         }
+        if let Some(c) = ctl.hits {
+            let (want, kind) = match sites {
+                Sites::Vertices => (None, "vertices"),
+                Sites::Points(p) => (Some(p.len()), "surface points"),
+            };
+            if c.points != want || c.rows.len() != n_sites {
+                return Err(RenderError::InvalidArgument {
+                    name: "hits",
+                    message: format!(
+                        "a hit cache for {} {}; expected one for these {n_sites} {kind}",
+                        c.rows.len(),
+                        if c.points.is_some() { "surface points" } else { "vertices" }
+                    ),
+                });
+            }
+        }
+        let cache = ctl.hits;
         let done = AtomicUsize::new(0);
         let cancelled = || ctl.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         let work = |(c, rows): (usize, &mut [f64])| -> Result<(), RenderError> {
@@ -764,16 +838,17 @@ impl TransferPlan {
             match pass {
                 Pass::Unshadowed => self.unshadowed_rows(&chunk, rows)?,
                 _ => {
-                    for (k, (row, site)) in rows.chunks_exact_mut(n).zip(&chunk).enumerate() {
-                        if k % 16 == 15 && cancelled() {
+                    for (j, (row, site)) in rows.chunks_exact_mut(n).zip(&chunk).enumerate() {
+                        if j % 16 == 15 && cancelled() {
                             return Err(RenderError::Cancelled);
                         }
+                        let k = first + j;
                         match pass {
-                            Pass::Bounce { previous } => self.bounce_row(site, previous, row),
+                            Pass::Bounce { previous } => self.bounce_row(site, k, cache, previous, row),
                             Pass::GlossyUnshadowed => self.glossy_unshadowed_row(site, row)?,
-                            Pass::GlossyShadowed => self.glossy_shadowed_row(site, row),
-                            Pass::GlossyInterreflected { diffuse } => self.glossy_interreflected_row(site, diffuse, row),
-                            _ => self.shadowed_row(site, row),
+                            Pass::GlossyShadowed => self.glossy_shadowed_row(site, k, cache, row),
+                            Pass::GlossyInterreflected { diffuse } => self.glossy_interreflected_row(site, k, cache, diffuse, row),
+                            _ => self.shadowed_row(site, k, cache, row),
                         }
                     }
                 }
@@ -848,10 +923,10 @@ impl TransferPlan {
         Some(([0, 1, 2].map(|c| p[c] + self.epsilon * nrm[c]), nrm))
     }
 
-    /// Whether each sample direction is above the tangent plane and unoccluded from `o`,
+    /// Whether each sample direction is above the tangent plane and occluded from `o`,
     /// (N,): cast as packets of nearby directions (the same answers as one ray at a time).
-    fn visibility(&self, o: [f64; 3], nrm: [f64; 3]) -> Vec<bool> {
-        let mut visible = vec![false; self.samples.len()];
+    fn occlusion(&self, o: [f64; 3], nrm: [f64; 3]) -> Vec<bool> {
+        let mut occluded = vec![false; self.samples.len()];
         for chunk in self.packets.chunks(PACKET) {
             let mut dirs = [[0.0; 3]; PACKET];
             let mut active = 0u8;
@@ -859,24 +934,77 @@ impl TransferPlan {
                 dirs[k] = self.samples[s as usize];
                 active |= ((dot(nrm, dirs[k]) > 0.0) as u8) << k;
             }
-            let occluded = self.bvh.occluded_packet(o, &dirs, active, f64::INFINITY);
+            let hit = active & self.bvh.occluded_packet(o, &dirs, active, f64::INFINITY);
             for (k, &s) in chunk.iter().enumerate() {
-                visible[s as usize] = (active & !occluded) >> k & 1 == 1;
+                occluded[s as usize] = hit >> k & 1 == 1;
             }
         }
-        visible
+        occluded
     }
 
-    /// $T^S$ at `site` into `row` (n,) or (n, C).
-    fn shadowed_row(&self, site: &Site, row: &mut [f64]) {
+    /// The occluded sample rays of site `k` (origin `o`, normal `nrm`) in sample order:
+    /// read from `cache`, or cast now (shadow-ray packets, then one closest-hit ray for
+    /// each occluded direction when hits are needed or the cache records them) and kept
+    /// there if it has room. With `need_hits`, the rays carry their closest hits.
+    fn occluded_rays<'c>(&self, o: [f64; 3], nrm: [f64; 3], k: usize, cache: Option<&'c HitCache>, need_hits: bool) -> Cow<'c, [RayHit]> {
+        if let Some(r) = cache.and_then(|c| c.get(k, need_hits)) {
+            return Cow::Borrowed(r);
+        }
+        let with_hits = need_hits || cache.is_some_and(|c| c.record == HitRecord::Hits);
+        let row: Vec<RayHit> = self
+            .occlusion(o, nrm)
+            .iter()
+            .enumerate()
+            .filter(|(_, &occluded)| occluded)
+            .map(|(s, _)| if with_hits { self.closest_hit(o, s) } else { RayHit { sample: s as u32, triangle: BACK, u: 0.0, v: 0.0 } })
+            .collect();
+        match cache {
+            // (an occlusion-only cache keeps only occlusion-only rows)
+            Some(c) if with_hits == (c.record == HitRecord::Hits) => match c.put(k, row) {
+                Ok(kept) => Cow::Borrowed(kept),
+                Err(row) => Cow::Owned(row),
+            },
+            _ => Cow::Owned(row),
+        }
+    }
+
+    /// The closest hit of the occluded sample ray `s` from `o`: the front of a triangle,
+    /// or [`BACK`] for a back face.
+    #[inline]
+    fn closest_hit(&self, o: [f64; 3], s: usize) -> RayHit {
+        let w = self.samples[s];
+        let back = RayHit { sample: s as u32, triangle: BACK, u: 0.0, v: 0.0 };
+        // (an occluded ray always hits; were it not so, it stays occluded and gathers nothing)
+        let Some(hit) = self.bvh.intersect(o, w, f64::INFINITY) else { return back };
+        let [a, b, c] = self.triangles[hit.triangle as usize].map(|i| self.positions[i as usize]);
+        let g = cross(sub(b, a), sub(c, a));
+        if dot(g, w) >= 0.0 {
+            back
+        } else {
+            RayHit { sample: s as u32, triangle: hit.triangle, u: hit.u, v: hit.v }
+        }
+    }
+
+    /// The vertices and barycentric weights of a front hit.
+    #[inline]
+    fn front(&self, r: &RayHit) -> ([u32; 3], [f64; 3]) {
+        (self.triangles[r.triangle as usize], [1.0 - r.u - r.v, r.u, r.v])
+    }
+
+    /// $T^S$ at `site` (row `k`) into `row` (n,) or (n, C).
+    fn shadowed_row(&self, site: &Site, k: usize, cache: Option<&HitCache>, row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(site) else { return };
         let n = self.n();
         // Visibility first, then the sum in sample order.
-        let visible = self.visibility(o, nrm);
+        let occluded = self.occluded_rays(o, nrm, k, cache, false);
+        let mut next = occluded.iter().map(|r| r.sample as usize).peekable();
         for (s, w) in self.samples.iter().enumerate() {
+            if next.next_if_eq(&s).is_some() {
+                continue;
+            }
             let h = dot(nrm, *w);
-            if h <= 0.0 || !visible[s] {
+            if h <= 0.0 {
                 continue;
             }
             let y = &self.sh[s * n..(s + 1) * n];
@@ -887,43 +1015,24 @@ impl TransferPlan {
         self.scale_row(site, row);
     }
 
-    /// $T^{b+1}$ at `site` from the previous pass into `row` (n,) or (n, C): each
-    /// channel gathers its own previous pass (the bounces mix albedos channel by channel).
-    fn bounce_row(&self, site: &Site, previous: &[f64], row: &mut [f64]) {
+    /// $T^{b+1}$ at `site` (row `k`) from the previous pass into `row` (n,) or (n, C):
+    /// each channel gathers its own previous pass (the bounces mix albedos channel by
+    /// channel).
+    fn bounce_row(&self, site: &Site, k: usize, cache: Option<&HitCache>, previous: &[f64], row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(site) else { return };
         let n = row.len();
-        for w in &self.samples {
-            let h = dot(nrm, *w);
-            if h <= 0.0 {
-                continue;
-            }
-            // a miss or a back face (occluded, no light) gathers nothing
-            let Cast::Front(t, bary) = self.cast(o, *w) else { continue };
-            for k in 0..3 {
-                let wk = h * bary[k];
-                let q = &previous[t[k] as usize * n..(t[k] as usize + 1) * n];
+        // a miss or a back face (occluded, no light) gathers nothing
+        for r in self.occluded_rays(o, nrm, k, cache, true).iter().filter(|r| r.triangle != BACK) {
+            let h = dot(nrm, self.samples[r.sample as usize]);
+            let (t, bary) = self.front(r);
+            for c in 0..3 {
+                let wk = h * bary[c];
+                let q = &previous[t[c] as usize * n..(t[c] as usize + 1) * n];
                 row.iter_mut().zip(q).for_each(|(r, q)| *r += wk * q);
             }
         }
         self.scale_row(site, row);
-    }
-
-    /// The closest hit of the ray from `o` along `w`: a miss, the front of a triangle
-    /// (its vertices and the barycentrics of the hit) or a back face.
-    #[inline]
-    fn cast(&self, o: [f64; 3], w: [f64; 3]) -> Cast {
-        let Some(hit) = self.bvh.intersect(o, w, f64::INFINITY) else { return Cast::Miss };
-        let t = self.triangles[hit.triangle as usize];
-        let [a, b, c] = t.map(|i| self.positions[i as usize]);
-        let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let g = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
-        if dot(g, w) >= 0.0 {
-            Cast::Back
-        } else {
-            Cast::Front(t, [1.0 - hit.u - hit.v, hit.u, hit.v])
-        }
     }
 
     /// $M^U$ at `site` into `row` (n, n) or (n, n, C): the hemisphere quadrature turned
@@ -949,25 +1058,29 @@ impl TransferPlan {
         Ok(())
     }
 
-    /// $M^S$ at `site` into `row` (n, n) or (n, n, C).
-    fn glossy_shadowed_row(&self, site: &Site, row: &mut [f64]) {
+    /// $M^S$ at `site` (row `k`) into `row` (n, n) or (n, n, C).
+    fn glossy_shadowed_row(&self, site: &Site, k: usize, cache: Option<&HitCache>, row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(site) else { return };
         let n = self.n();
         let w = 4.0 * PI / self.samples.len() as f64;
-        let visible = self.visibility(o, nrm);
-        for s in (0..self.samples.len()).filter(|&s| visible[s]) {
+        let occluded = self.occluded_rays(o, nrm, k, cache, false);
+        let mut next = occluded.iter().map(|r| r.sample as usize).peekable();
+        for (s, dir) in self.samples.iter().enumerate() {
+            if next.next_if_eq(&s).is_some() || dot(nrm, *dir) <= 0.0 {
+                continue;
+            }
             add_outer_upper(&mut row[..n * n], &self.sh[s * n..(s + 1) * n], w);
         }
         mirror_upper(&mut row[..n * n], n);
         spread_channels(row, self.channels);
     }
 
-    /// $M^S + M^B$ at `site` from the diffuse transfer `diffuse` (V, n·C) into `row`
-    /// (n, n) or (n, n, C). The unoccluded samples are those of [`Self::glossy_shadowed_row`]
-    /// (a closest-hit miss is an any-hit miss), summed in the same order, so with a zero
-    /// `diffuse` the two rows are equal bit for bit.
-    fn glossy_interreflected_row(&self, site: &Site, diffuse: &[f64], row: &mut [f64]) {
+    /// $M^S + M^B$ at `site` (row `k`) from the diffuse transfer `diffuse` (V, n·C) into
+    /// `row` (n, n) or (n, n, C). The unoccluded samples are those of
+    /// [`Self::glossy_shadowed_row`], summed in the same order, so with a zero `diffuse`
+    /// the two rows are equal bit for bit.
+    fn glossy_interreflected_row(&self, site: &Site, k: usize, cache: Option<&HitCache>, diffuse: &[f64], row: &mut [f64]) {
         row.fill(0.0);
         let Some((o, nrm)) = self.origin(site) else { return };
         let (n, nc) = (self.n(), self.row_len());
@@ -975,25 +1088,26 @@ impl TransferPlan {
         // (n, n·C): the bounce part, y_i(ω_s) times the hit point's diffuse row
         let mut bounce = vec![0.0; n * nc];
         let mut tq = vec![0.0; nc];
+        let occluded = self.occluded_rays(o, nrm, k, cache, true);
+        let mut next = occluded.iter().peekable();
         for (s, dir) in self.samples.iter().enumerate() {
-            if dot(nrm, *dir) <= 0.0 {
-                continue;
-            }
             let y = &self.sh[s * n..(s + 1) * n];
-            match self.cast(o, *dir) {
-                Cast::Miss => add_outer_upper(&mut row[..n * n], y, w),
-                Cast::Back => {}
-                Cast::Front(t, bary) => {
+            match next.next_if(|r| r.sample as usize == s) {
+                Some(r) if r.triangle != BACK => {
+                    let (t, bary) = self.front(r);
                     tq.fill(0.0);
-                    for k in 0..3 {
-                        let q = &diffuse[t[k] as usize * nc..(t[k] as usize + 1) * nc];
-                        tq.iter_mut().zip(q).for_each(|(a, q)| *a += bary[k] * q);
+                    for c in 0..3 {
+                        let q = &diffuse[t[c] as usize * nc..(t[c] as usize + 1) * nc];
+                        tq.iter_mut().zip(q).for_each(|(a, q)| *a += bary[c] * q);
                     }
                     for (i, yi) in y.iter().enumerate() {
                         let wy = w * yi;
                         bounce[i * nc..(i + 1) * nc].iter_mut().zip(&tq).for_each(|(b, q)| *b += wy * q);
                     }
                 }
+                Some(_) => {}
+                None if dot(nrm, *dir) > 0.0 => add_outer_upper(&mut row[..n * n], y, w),
+                None => {}
             }
         }
         mirror_upper(&mut row[..n * n], n);
@@ -1012,12 +1126,124 @@ pub fn sum_passes(passes: &[Vec<f64>]) -> Vec<f64> {
     total
 }
 
-/// The closest hit of a ray, for the gathering passes.
-enum Cast {
-    Miss,
-    /// The triangle's vertex indices and the hit's barycentrics.
-    Front([u32; 3], [f64; 3]),
-    Back,
+/// One occluded sample ray of a site: its sample index $s$ and, when known, its closest
+/// hit (24 bytes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RayHit {
+    /// The sample index, 0..N.
+    sample: u32,
+    /// The hit triangle (the plan's, (F,)) when the front of it was hit; [`BACK`] for a
+    /// back face, or for an occlusion-only record (then the hit is unknown).
+    triangle: u32,
+    /// The hit's barycentric coordinates of the triangle's second and third corners.
+    u: f64,
+    v: f64,
+}
+
+/// [`RayHit::triangle`] of a ray that is occluded but gathers no light.
+const BACK: u32 = u32::MAX;
+
+/// What a [`HitCache`] records of each site's sample rays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HitRecord {
+    /// Which rays are occluded (4 bytes' worth per occluded ray, stored in 24): enough for
+    /// the shadowed and glossy shadowed passes, not for bounces.
+    Occlusion,
+    /// The closest hit of every occluded ray (24 bytes each): enough for every pass.
+    Hits,
+}
+
+/// The occluded sample rays of each site of a bake (vertices, or a set of surface points),
+/// recorded the first time a pass casts them and read back by the later passes over the
+/// same sites, so that a shadowed pass, its bounces and a glossy pass cast each ray once
+/// (module docs, "Casting each ray once").
+///
+/// Up to `budget` bytes are kept; a site whose rays do not fit is cast again by each pass
+/// that needs it. Either way the results are the same bits. `Sync`: a parallel bake fills
+/// it from every worker. A cache belongs to one [`TransferPlan`] and one set of sites.
+pub struct HitCache {
+    record: HitRecord,
+    /// `Some(P)` for P surface points, `None` for the plan's vertices.
+    points: Option<usize>,
+    /// (sites,): each site's occluded rays in sample order, once recorded.
+    rows: Vec<OnceLock<Box<[RayHit]>>>,
+    bytes: AtomicUsize,
+    budget: usize,
+}
+
+impl std::fmt::Debug for HitCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HitCache")
+            .field("record", &self.record)
+            .field("sites", &self.rows.len())
+            .field("points", &self.points.is_some())
+            .field("bytes", &self.bytes())
+            .field("budget", &self.budget)
+            .finish()
+    }
+}
+
+/// The [`HitCache`] budget of [`TransferPlan::bake`], [`TransferPlan::bake_glossy`] and
+/// [`TransferPlan::bake_points`]: 2 GiB.
+pub const DEFAULT_HIT_CACHE_BYTES: usize = 2 << 30;
+
+impl HitCache {
+    /// An empty cache for the vertices of `plan`.
+    pub fn for_vertices(plan: &TransferPlan, record: HitRecord, budget: usize) -> HitCache {
+        HitCache::new(plan.n_vertices(), None, record, budget)
+    }
+
+    /// An empty cache for the surface points `points` of `plan` (their count is checked
+    /// when a pass uses it).
+    pub fn for_points(points: &[SurfacePoint], record: HitRecord, budget: usize) -> HitCache {
+        HitCache::new(points.len(), Some(points.len()), record, budget)
+    }
+
+    fn new(sites: usize, points: Option<usize>, record: HitRecord, budget: usize) -> HitCache {
+        HitCache { record, points, rows: (0..sites).map(|_| OnceLock::new()).collect(), bytes: AtomicUsize::new(0), budget }
+    }
+
+    /// What it records.
+    pub fn record(&self) -> HitRecord {
+        self.record
+    }
+
+    /// Bytes held so far (at most the budget).
+    pub fn bytes(&self) -> usize {
+        self.bytes.load(Ordering::Relaxed)
+    }
+
+    /// Sites recorded so far.
+    pub fn recorded(&self) -> usize {
+        self.rows.iter().filter(|r| r.get().is_some()).count()
+    }
+
+    /// The recorded rays of site `k`, if any (and, for `need_hits`, if they hold the hits).
+    fn get(&self, k: usize, need_hits: bool) -> Option<&[RayHit]> {
+        if need_hits && self.record != HitRecord::Hits {
+            return None;
+        }
+        self.rows.get(k)?.get().map(|r| &r[..])
+    }
+
+    /// Keep `row` for site `k` if it fits the budget and the site has none yet: the kept
+    /// row, or `row` back.
+    fn put(&self, k: usize, row: Vec<RayHit>) -> Result<&[RayHit], Vec<RayHit>> {
+        let size = row.len() * std::mem::size_of::<RayHit>() + std::mem::size_of::<Box<[RayHit]>>();
+        let Some(slot) = self.rows.get(k) else { return Err(row) };
+        if self.bytes.fetch_add(size, Ordering::Relaxed) + size > self.budget {
+            self.bytes.fetch_sub(size, Ordering::Relaxed);
+            return Err(row);
+        }
+        match slot.set(row.into_boxed_slice()) {
+            Ok(()) => Ok(slot.get().map_or(&[][..], |r| &r[..])),
+            Err(row) => {
+                // recorded meanwhile
+                self.bytes.fetch_sub(size, Ordering::Relaxed);
+                Err(row.into_vec())
+            }
+        }
+    }
 }
 
 /// `m[i, j] += w y_i y_j` for `j >= i`; `m`: (n, n), `y`: (n,).

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use ylm_core::convolution::{funk_hecke, ZonalKernel};
 use ylm_core::{eval_xyz, Threads};
 use ylm_io::mesh::Mesh;
-use ylm_render::{Albedo, BakeControl, Pass, RenderError, TransferKind, TransferOptions, TransferPlan};
+use ylm_render::{Albedo, BakeControl, HitCache, HitRecord, Pass, RenderError, TransferKind, TransferOptions, TransferPlan};
 
 /// Rounding of closed forms and exact quadratures of O(1) values.
 const EXACT: f64 = 1e-13;
@@ -347,12 +347,12 @@ fn ranges_resume_a_bake_and_progress_and_cancel_work() {
         assert_eq!(total, 2 * nv);
         last.fetch_max(done, Ordering::Relaxed);
     };
-    let c = BakeControl { threads: Threads::Count(2), progress: Some(&report), cancel: None };
+    let c = BakeControl { threads: Threads::Count(2), progress: Some(&report), cancel: None, hits: None };
     plan.bake(TransferKind::Interreflected { bounces: 1 }, &c).unwrap();
     assert_eq!(last.load(Ordering::Relaxed), 2 * nv);
     // A raised flag stops the bake.
     let stop = AtomicBool::new(true);
-    let c = BakeControl { threads: Threads::Count(2), progress: None, cancel: Some(&stop) };
+    let c = BakeControl { threads: Threads::Count(2), progress: None, cancel: Some(&stop), hits: None };
     assert!(matches!(plan.bake(TransferKind::Shadowed, &c), Err(RenderError::Cancelled)));
     // Bad ranges and shapes are errors.
     let mut out = vec![0.0; nc];
@@ -362,6 +362,98 @@ fn ranges_resume_a_bake_and_progress_and_cancel_work() {
         plan.bake_range(Pass::Bounce { previous: &out }, 0..1, &mut out.clone(), &ctl()),
         Err(RenderError::ShapeMismatch { .. })
     ));
+}
+
+/// The first bounce $T^1$ (V, n) from $T^0$, straight from the definition (module docs of
+/// `ylm_render::transfer`): one closest-hit ray per sample direction above the tangent
+/// plane, front hits only, $T^0$ interpolated at the hit, times $(\rho/\pi)(4\pi/N)$.
+fn bounce_by_definition(plan: &TransferPlan, m: &Mesh, t0: &[f64], rho: f64) -> Vec<f64> {
+    let n = plan.n();
+    let samples = plan.samples();
+    let mut out = vec![0.0; plan.n_vertices() * n];
+    for (v, (p, nrm)) in m.positions.iter().zip(plan.normals()).enumerate() {
+        if dot(*nrm, *nrm) == 0.0 {
+            continue;
+        }
+        let o = [0, 1, 2].map(|c| p[c] + plan.epsilon() * nrm[c]);
+        let row = &mut out[v * n..(v + 1) * n];
+        for w in samples {
+            let h = dot(*nrm, *w);
+            let Some(hit) = (h > 0.0).then(|| plan.bvh().intersect(o, *w, f64::INFINITY)).flatten() else { continue };
+            let t = m.triangles[hit.triangle as usize];
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            let (e1, e2) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
+            let g = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+            if dot(g, *w) >= 0.0 {
+                continue; // a back face
+            }
+            for (k, bk) in [1.0 - hit.u - hit.v, hit.u, hit.v].into_iter().enumerate() {
+                let q = &t0[t[k] as usize * n..(t[k] as usize + 1) * n];
+                row.iter_mut().zip(q).for_each(|(r, q)| *r += h * bk * q);
+            }
+        }
+        row.iter_mut().for_each(|r| *r *= 4.0 * rho / samples.len() as f64);
+    }
+    out
+}
+
+#[test]
+fn a_hit_cache_casts_each_ray_once_and_changes_no_bit() {
+    let m = scene();
+    let rho = 0.8;
+    let plan = TransferPlan::new(&m, &opts(3, 128, rho)).unwrap();
+    let (nv, n) = (plan.n_vertices(), plan.n());
+    let bits = |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+    let pass = |p: Pass<'_>, hits: Option<&HitCache>, threads: usize| {
+        let mut out = vec![f64::NAN; nv * n];
+        plan.bake_range(p, 0..nv, &mut out, &BakeControl { threads: Threads::Count(threads), hits, ..Default::default() }).unwrap();
+        out
+    };
+    let t0 = pass(Pass::Shadowed, None, 1);
+    let t1 = pass(Pass::Bounce { previous: &t0 }, None, 1);
+    // the bounce against the definition, cast ray by ray in the test (the sums run in
+    // another order: a few ulps of the largest value)
+    let reference = bounce_by_definition(&plan, &m, &t0, rho);
+    let scale = reference.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    assert!(scale > 1e-3, "the scene has interreflection");
+    assert!(max_abs_diff(&t1, &reference) <= 1e-14 * scale, "{}", max_abs_diff(&t1, &reference));
+    // Vertices with a normal cast rays (every vertex of this scene).
+    let with_normal = plan.normals().iter().filter(|v| dot(**v, **v) > 0.0).count();
+    assert_eq!(with_normal, nv);
+    // A full cache, a partial one (a few vertices fit) and an empty one: the same bits, in
+    // either pass, at any thread count; the bounce reads back what the shadowed pass cast.
+    for (budget, threads) in [(usize::MAX, 2), (usize::MAX, 1), (20_000, 2), (0, 2)] {
+        let cache = HitCache::for_vertices(&plan, HitRecord::Hits, budget);
+        assert!(bits(&pass(Pass::Shadowed, Some(&cache), threads), &t0), "budget {budget}: shadowed");
+        let recorded = cache.recorded();
+        match budget {
+            usize::MAX => assert_eq!(recorded, nv),
+            0 => assert_eq!((recorded, cache.bytes()), (0, 0)),
+            _ => assert!(recorded > 0 && recorded < nv && cache.bytes() <= budget, "{recorded} of {nv}, {} bytes", cache.bytes()),
+        }
+        assert!(bits(&pass(Pass::Bounce { previous: &t0 }, Some(&cache), threads), &t1), "budget {budget}: bounce");
+    }
+    // An occlusion-only cache serves the shadowed and glossy shadowed passes; a bounce
+    // given one casts its own hits.
+    let occlusion = HitCache::for_vertices(&plan, HitRecord::Occlusion, usize::MAX);
+    assert!(bits(&pass(Pass::Shadowed, Some(&occlusion), 2), &t0));
+    assert_eq!(occlusion.recorded(), nv);
+    assert!(bits(&pass(Pass::Bounce { previous: &t0 }, Some(&occlusion), 2), &t1));
+    let glossy = |hits: Option<&HitCache>| {
+        let mut out = vec![f64::NAN; nv * n * n];
+        plan.bake_range(Pass::GlossyShadowed, 0..nv, &mut out, &BakeControl { threads: Threads::Count(2), hits, ..Default::default() }).unwrap();
+        out
+    };
+    assert!(bits(&glossy(Some(&occlusion)), &glossy(None)));
+    // The whole bake (its own cache) is the passes summed.
+    let total = plan.bake(TransferKind::Interreflected { bounces: 1 }, &ctl()).unwrap();
+    let summed: Vec<f64> = t0.iter().zip(&t1).map(|(a, b)| a + b).collect();
+    assert!(bits(&total, &summed));
+    // A cache for other sites is refused, naming it.
+    let other = HitCache::for_vertices(&TransferPlan::new(&mesh(plane(1.0, 2)), &opts(3, 128, rho)).unwrap(), HitRecord::Hits, 0);
+    let mut out = vec![0.0; nv * n];
+    let err = plan.bake_range(Pass::Shadowed, 0..nv, &mut out, &BakeControl { hits: Some(&other), ..Default::default() }).unwrap_err();
+    assert!(matches!(err, RenderError::InvalidArgument { name: "hits", .. }), "{err}");
 }
 
 #[test]
