@@ -169,6 +169,7 @@ pub fn demo(dir: &Path) -> Result<(), String> {
     let approx_html = approximation_section(dir)?;
     let lighting_html = lighting_section(dir)?;
     let prt_html = prt_section(dir)?;
+    let texel_html = texel_section(dir)?;
     let html = format!(
         r#"<!doctype html>
 <html><head><meta charset="utf-8"><title>ylm demo</title>
@@ -191,6 +192,7 @@ colour strength is |y| relative to its largest value √((2l+1)/4π).</p>
 ({nq} directions, exact at this degree): max |G − I| = {worst:.2e}.</p>
 {lighting_html}
 {prt_html}
+{texel_html}
 {approx_html}
 </body></html>
 "#,
@@ -339,6 +341,73 @@ is applied to the irradiance maps shown.</p>
         rs = sky.sun_radius.to_degrees(),
         ratio = sky.sun_radiance[1] / sky.radiance([0.0, 0.0, 1.0])[1],
         sun = sun[1],
+    ))
+}
+
+/// The demo's per-texel section: a ball over a coarse ground
+/// (`ylm_render::scene::texel_demo_scene`), baked interreflected per vertex and per texel of
+/// a UV atlas, shaded side by side under the sky, so the contact shadow the ground's few
+/// vertices cannot hold shows in the texels.
+fn texel_section(dir: &Path) -> Result<String, String> {
+    use crate::render::{mesh_exposure, write_image};
+    use std::time::Instant;
+    use ylm_core::envmap::{self, sky::Sky, Layout, NanPolicy};
+    use ylm_render::shading::{self, Background, TraceOptions};
+    use ylm_render::{Albedo, BakeControl, Bvh, Camera, TexelAtlas, TexelTransfer, TransferKind, TransferOptions, TransferPlan};
+    let e = |e: ylm_render::RenderError| e.to_string();
+    let (l_max, rays, bounces, size) = (6usize, 1024usize, 1usize, 192usize);
+    let n = (l_max + 1) * (l_max + 1);
+    let (sw, sh) = (256usize, 128usize);
+    let sky = Sky::default().latlong(sw, sh);
+    let mut light = envmap::project(&sky, sw, sh, 3, Layout::LatLong, l_max, true, NanPolicy::Error, Threads::All).map_err(|e| e.to_string())?;
+    ylm_core::window::Window::Hanning.apply(&mut light, l_max, 3).map_err(|e| e.to_string())?;
+    let light: Vec<f32> = light.iter().map(|&v| v as f32).collect();
+    let scene = ylm_render::scene::texel_demo_scene();
+    let opts = TransferOptions { l_max, cs_phase: true, n_samples: rays, offset: 1e-4, albedo: Albedo::PerVertexChannels { channels: 3, values: scene.colour_flat() } };
+    let plan = TransferPlan::new(&scene.mesh, &opts).map_err(e)?;
+    let ctl = BakeControl::default();
+    let kind = TransferKind::Interreflected { bounces };
+    let t = Instant::now();
+    let vertex = plan.bake(kind, &ctl).map_err(e)?;
+    let t_vertex = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let atlas = TexelAtlas::new(&scene.mesh, size, size, 2).map_err(e)?;
+    let texel_rows = plan.bake_points(atlas.points(), kind, &ctl).map_err(e)?;
+    let values = atlas.image(&texel_rows, n * 3).map_err(e)?;
+    let texels = TexelTransfer::new(size, size, n, 3, values).map_err(e)?;
+    let t_texel = t.elapsed().as_secs_f64();
+    let uvs = scene.mesh.uvs.as_ref().ok_or("the texel demo scene has texture coordinates")?;
+    let (w, h) = (480usize, 300usize);
+    let bvh = Bvh::new(&scene.mesh.positions, &scene.mesh.triangles).map_err(e)?;
+    let (az, el, dist) = (-60f64.to_radians(), 28f64.to_radians(), 5.2);
+    let target = [0.0, 0.0, 0.35];
+    let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
+    let cam = Camera::look_at(eye, target, [0.0, 0.0, 1.0], 45.0).map_err(e)?;
+    let topts = TraceOptions { width: w, height: h, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::All };
+    let per_vertex = shading::trace_channels(&bvh, &scene.mesh.triangles, &vertex, n, 3, &cam, &topts).map_err(e)?;
+    let per_texel = shading::trace_texels(&bvh, uvs, &texels, None, &cam, &topts).map_err(e)?;
+    let rgb_v = shading::shade(&per_vertex, &light, 3, Threads::All).map_err(e)?;
+    let rgb_t = shading::shade(&per_texel, &light, 3, Threads::All).map_err(e)?;
+    let x = mesh_exposure(&rgb_t, &per_texel.coverage, 3);
+    write_image(&dir.join("texels_vertex.png"), &rgb_v, w, h, 3, x)?;
+    write_image(&dir.join("texels_texel.png"), &rgb_t, w, h, 3, x)?;
+    let nv = plan.n_vertices();
+    Ok(format!(
+        r#"<h2>Transfer per texel: shadows finer than the mesh</h2>
+<p>Per-vertex transfer can only change from one vertex to the next. Here a red ball hovers over a ground of 4 × 4 cells
+({nv} vertices in all, most of them the ball's): its contact shadow falls between the ground's vertices, which can
+only smear it over the cells around them (left). Baking the same
+transfer at the {p} texels of a {size}×{size} atlas over the mesh's texture coordinates (a light-map bake: each texel's point
+and interpolated normal, {rays} directions, {bounces} bounce gathered from the vertex passes) keeps it (right); shading is the
+same dot product per pixel, with the transfer looked up bilinearly at each hit's (u, v). Both under the sky at
+l_max = {l_max}, Hanning window, one exposure.
+Reproduce with <code>ylm prt MESH --texels 512 --mode interreflected -o transfer.npz</code> on a mesh with UVs and
+<code>ylm render MESH --transfer transfer.npz --light sky.hdr -o frame.png</code> (<code>--per-vertex</code> for the left image).</p>
+<style>.tx td img{{width:100%}}</style>
+<table class="tx"><tr><th>per vertex ({nv} transfer vectors, {t_vertex:.2} s)</th><th>per texel ({p} transfer vectors, {t_texel:.2} s)</th></tr>
+<tr><td><img src="texels_vertex.png" alt="per-vertex transfer: the contact shadow is smeared over the ground cells"></td><td><img src="texels_texel.png" alt="per-texel transfer: the contact shadow is kept"></td></tr></table>
+"#,
+        p = atlas.points().len(),
     ))
 }
 

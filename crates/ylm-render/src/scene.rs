@@ -21,6 +21,11 @@ pub struct SceneBuilder {
     albedo: Vec<f64>,
     /// (V, 3)
     colour: Vec<[f64; 3]>,
+    /// (V, 2): each vertex's grid parameters (s, t) in its shape, in [0, 1]²
+    st: Vec<[f64; 2]>,
+    /// (V,): the texture-coordinate rectangle ((u0, v0), (u1, v1)) each vertex's (s, t) maps
+    /// to, once [`SceneBuilder::chart`]ed
+    rect: Vec<Option<[[f64; 2]; 2]>>,
 }
 
 /// A finished scene: the mesh (with normals) and the albedo of each vertex, grey and in
@@ -72,6 +77,8 @@ impl SceneBuilder {
                 self.normals.push(normalise(g(s, t)));
                 self.albedo.push(albedo);
                 self.colour.push([albedo; 3]);
+                self.st.push([s, t]);
+                self.rect.push(None);
             }
         }
         let row = nu as u32 + 1;
@@ -178,12 +185,34 @@ impl SceneBuilder {
         self
     }
 
-    /// The finished scene.
+    /// Give the vertices `vertices` (a whole shape, e.g. `start..self.n_vertices()` around
+    /// adding it) texture coordinates: the shape's grid parameters (s, t) ∈ [0, 1]² mapped
+    /// to the rectangle from `uv0` to `uv1` (s along u, t along v), one UV chart per shape.
+    /// Charts must not overlap for a texel atlas ([`crate::texels::TexelAtlas`]). Once
+    /// every vertex has a chart the mesh carries the layout ([`ylm_io::mesh::Mesh::uvs`]).
+    ///
+    /// # Panics
+    /// If the range goes past the vertices added so far.
+    pub fn chart(&mut self, vertices: std::ops::Range<usize>, uv0: [f64; 2], uv1: [f64; 2]) -> &mut Self {
+        self.rect[vertices].fill(Some([uv0, uv1]));
+        self
+    }
+
+    /// The finished scene, with texture coordinates when every vertex is
+    /// [`SceneBuilder::chart`]ed.
     ///
     /// # Errors
     /// [`ylm_io::IoError`] if the scene is empty or has more than `u32::MAX` vertices.
     pub fn build(self) -> Result<Scene, ylm_io::IoError> {
-        let mesh = Mesh::new(self.positions, self.triangles, Some(self.normals))?;
+        let uvs: Option<Vec<[f64; 2]>> = self
+            .st
+            .iter()
+            .zip(&self.rect)
+            .map(|(st, r)| r.map(|[a, b]| [0, 1].map(|k| a[k] + (b[k] - a[k]) * st[k])))
+            .collect();
+        let mut mesh = Mesh::new(self.positions, self.triangles, Some(self.normals))?;
+        mesh.uvs = uvs.filter(|u| !u.is_empty()).map(|u| ylm_io::mesh::UvLayer::per_vertex(u, &mesh.triangles));
+        mesh.validate()?;
         Ok(Scene { mesh, albedo: self.albedo, colour: self.colour })
     }
 }
@@ -207,4 +236,45 @@ pub fn demo_scene() -> Scene {
     s.cuboid([0.2, 0.9, 0.0], [1.2, 1.9, 0.9], 10, 0.8);
     s.paint(a..b, [0.85, 0.12, 0.08]).paint(b..c, [0.1, 0.3, 0.85]);
     s.build().expect("the demo scene is a valid mesh")
+}
+
+/// The demo's per-texel scene: a ball hovering over a coarse ground, so the contact shadow
+/// falls between the ground's vertices. The ground is the square $[-2, 2]^2$ at $z = 0$ in
+/// 4 × 4 cells (25 vertices), albedo 0.8; the ball (radius 0.6, centre height 0.75) is red.
+/// Texture coordinates: the ground fills $[0, 1] \times [0, 0.75]$, the ball's longitude ×
+/// latitude the strip $[0, 1] \times [0.8, 1]$.
+pub fn texel_demo_scene() -> Scene {
+    let mut s = SceneBuilder::new();
+    s.plane([0.0, 0.0, 0.0], 4.0, 4, 0.8);
+    let a = s.n_vertices();
+    s.chart(0..a, [0.0, 0.0], [1.0, 0.75]);
+    s.sphere([0.3, -0.2, 0.75], 0.6, 16, 32, 0.8);
+    let b = s.n_vertices();
+    s.chart(a..b, [0.0, 0.8], [1.0, 1.0]).paint(a..b, [0.85, 0.12, 0.08]);
+    s.build().expect("the texel demo scene is a valid mesh")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn charts_map_each_shape_into_its_rectangle_and_only_a_fully_charted_scene_has_uvs() {
+        let mut s = SceneBuilder::new();
+        s.plane([0.0; 3], 2.0, 2, 1.0);
+        assert!(s.clone().build().unwrap().mesh.uvs.is_none());
+        s.chart(0..9, [0.5, 0.25], [1.0, 0.75]);
+        let m = s.build().unwrap().mesh;
+        let uv = m.uvs.as_ref().unwrap();
+        // the plane's corner (-1, -1) is (s, t) = (0, 0), its corner (1, 1) is (1, 1)
+        for (p, u) in m.positions.iter().zip(&uv.coords) {
+            let want = [0.5 + 0.5 * (p[0] + 1.0) / 2.0, 0.25 + 0.5 * (p[1] + 1.0) / 2.0];
+            assert!((u[0] - want[0]).abs() < 1e-15 && (u[1] - want[1]).abs() < 1e-15, "{p:?}: {u:?}");
+        }
+        assert_eq!(uv.triangles, m.triangles);
+        let t = texel_demo_scene();
+        let a = crate::TexelAtlas::new(&t.mesh, 64, 64, 1).unwrap();
+        assert_eq!(a.overlapping(), 0);
+        assert!(!a.points().is_empty());
+    }
 }

@@ -388,4 +388,9 @@ fn demo_writes_the_sky_and_its_lighting() {
         let (diffuse, glossy) = (mean(&format!("scene_interreflected_{deg}.png")), mean(&format!("scene_glossy_{deg}.png")));
         assert!(glossy > 1.02 * diffuse, "light turned {deg}: glossy {glossy}, diffuse {diffuse}");
     }
+    // the texel row: the same view per vertex and per texel, the texels' contact shadow
+    // darker (its closed form is checked in ylm-render's texel tests)
+    assert!(html.contains("texels_vertex.png") && html.contains("texels_texel.png"));
+    let (v, t) = (mean("texels_vertex.png"), mean("texels_texel.png"));
+    assert!(t < v && t > 0.8 * v, "per texel {t}, per vertex {v}");
 }

@@ -252,3 +252,50 @@ fn bad_atlases_and_points_are_errors() {
         assert!(matches!(e, RenderError::InvalidArgument { name: "points", .. }) && e.to_string().contains("point 1") && e.to_string().contains(what), "{e}");
     }
 }
+
+/// The demo's texel scene (`ylm_render::scene::texel_demo_scene`): at the texels of the
+/// ground under the ball, the shadowed transfer is the closed form of a point on a plane
+/// under a sphere, which the ground's few vertices cannot interpolate. A cap of half-angle α
+/// whose axis is β from the normal, wholly above the horizon, hides $\int \cos\theta\,d\omega
+/// = \pi \sin^2\alpha \cos\beta$ of the cosine lobe, so under a unit constant light
+/// ($L_{00} = \sqrt{4\pi}$) the exit radiance is $B = \rho\,(1 - \sin^2\alpha\cos\beta)$, with
+/// $\sin\alpha = r/d$ at distance d from the centre.
+#[test]
+fn texels_hold_the_demo_contact_shadow_that_the_vertices_cannot() {
+    let scene = ylm_render::scene::texel_demo_scene();
+    let m = &scene.mesh;
+    let rho = 0.8;
+    let plan = TransferPlan::new(m, &TransferOptions { l_max: 2, n_samples: 4096, albedo: Albedo::Uniform(rho), ..Default::default() }).unwrap();
+    let n = plan.n();
+    let atlas = TexelAtlas::new(m, 96, 96, 1).unwrap();
+    let texels = plan.bake_points(atlas.points(), TransferKind::Shadowed, &ctl(2)).unwrap();
+    let vertex = plan.bake(TransferKind::Shadowed, &ctl(2)).unwrap();
+    let s4pi = (4.0 * std::f64::consts::PI).sqrt();
+    // the ball: centre and radius of `texel_demo_scene`
+    let (c, r) = ([0.3, -0.2, 0.75], 0.6);
+    let mut checked = 0;
+    let mut worst_vertex = 0.0f64;
+    for (k, p) in atlas.points().iter().enumerate() {
+        let x = position(m, p);
+        let d = ((c[0] - x[0]).powi(2) + (c[1] - x[1]).powi(2) + (c[2] - x[2]).powi(2)).sqrt();
+        // ground points within 0.25 of the foot of the ball (the shadow's core)
+        if x[2].abs() > 1e-12 || ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2)).sqrt() > 0.25 {
+            continue;
+        }
+        let cosb = (c[2] - x[2]) / d;
+        let b = |radius: f64| rho * (1.0 - (radius / d).powi(2) * cosb);
+        // The ball is faceted (16 rings × 32 segments, vertices on the sphere): its shadow
+        // lies between those of the sphere and of the sphere inscribed in the facets, of
+        // radius ≥ r cos²(π/32). 4096 Fibonacci directions then err by about 1e-3 of ρ.
+        let (lo, hi) = (b(r), b(r * (std::f64::consts::PI / 32.0).cos().powi(2)));
+        let want = 0.5 * (lo + hi);
+        let got = s4pi * texels[k * n];
+        assert!(got > lo - 2e-3 && got < hi + 2e-3, "texel {k} at {x:?}: {got}; expected {lo}..{hi}");
+        let t = m.triangles[p.triangle as usize];
+        let interpolated: f64 = (0..3).map(|j| p.bary[j] * s4pi * vertex[t[j] as usize * n]).sum();
+        worst_vertex = worst_vertex.max((interpolated - want).abs());
+        checked += 1;
+    }
+    assert!(checked > 20, "{checked} texels under the ball");
+    assert!(worst_vertex > 0.1, "the vertices interpolate the shadow to within {worst_vertex}");
+}
