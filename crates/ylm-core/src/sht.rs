@@ -576,10 +576,15 @@ impl ShtPlan {
                 let mut pos = 0;
                 for (i, r) in rings.clone().enumerate() {
                     let n = self.grid.n_phi[r];
-                    let buf = &mut buf[..n];
-                    self.ffts[&n].inverse(&specs[i], buf, &mut scratch);
-                    for (j, v) in buf.iter().enumerate() {
-                        out[(pos + j) * c + k] = *v;
+                    if c == 1 {
+                        // one channel: the ring's samples are contiguous, the FFT writes them
+                        self.ffts[&n].inverse(&specs[i], &mut out[pos..pos + n], &mut scratch);
+                    } else {
+                        let buf = &mut buf[..n];
+                        self.ffts[&n].inverse(&specs[i], buf, &mut scratch);
+                        for (j, v) in buf.iter().enumerate() {
+                            out[(pos + j) * c + k] = *v;
+                        }
                     }
                     pos += n;
                 }
@@ -634,21 +639,33 @@ impl ShtPlan {
         // step 1: FFT per ring → g[r][m][k][re/im] = w_r (Σ f cos mφ, Σ f sin mφ)
         let per_r = (l_max + 1) * c * 2;
         let mut g = vec![0.0; nr * per_r];
-        for_chunks(threads, &mut g, per_r, |r, out| {
-            {
+        // groups of RG rings per task, each with one set of buffers
+        const RG: usize = 8;
+        let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
+        let scratch_max = self.ffts.values().map(|f| f.scratch_len()).max().unwrap_or(0);
+        for_chunks(threads, &mut g, per_r * RG, |gi, group| {
+            let mut inp = vec![0.0; if c == 1 { 0 } else { n_max }];
+            let mut spec_buf = vec![Complex::new(0.0, 0.0); n_max / 2 + 1];
+            let mut scratch = vec![Complex::new(0.0, 0.0); scratch_max];
+            for (dr, out) in group.chunks_mut(per_r).enumerate() {
+                let r = gi * RG + dr;
                 let n = self.grid.n_phi[r];
                 let fft = &self.ffts[&n];
-                let mut inp = vec![0.0; n];
-                let mut spec = vec![Complex::new(0.0, 0.0); n / 2 + 1];
-                let mut scratch = vec![Complex::new(0.0, 0.0); fft.scratch_len()];
+                let spec = &mut spec_buf[..n / 2 + 1];
                 let off = self.grid.offset(r);
                 let wr = if weighted { self.grid.weights[r] } else { 1.0 };
                 let phases = ring_phases(self.grid.phi0[r], l_max);
                 for k in 0..c {
-                    for (j, v) in inp.iter_mut().enumerate() {
-                        *v = samples[(off + j) * c + k];
+                    if c == 1 {
+                        // one channel: the ring's samples are contiguous, the FFT reads them
+                        fft.forward(&samples[off..off + n], spec, &mut scratch);
+                    } else {
+                        let inp = &mut inp[..n];
+                        for (j, v) in inp.iter_mut().enumerate() {
+                            *v = samples[(off + j) * c + k];
+                        }
+                        fft.forward(inp, spec, &mut scratch);
                     }
-                    fft.forward(&inp, &mut spec, &mut scratch);
                     // b = m mod n, kept by increments (a division per m costs more than the rest)
                     let mut b = 0;
                     for m in 0..=l_max {
