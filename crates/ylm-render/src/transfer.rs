@@ -950,7 +950,8 @@ impl TransferPlan {
         if let Some(r) = cache.and_then(|c| c.get(k, need_hits)) {
             return Cow::Borrowed(r);
         }
-        let with_hits = need_hits || cache.is_some_and(|c| c.record == HitRecord::Hits);
+        // (no hits for a full cache that could not keep them)
+        let with_hits = need_hits || cache.is_some_and(|c| c.record == HitRecord::Hits && c.bytes() < c.budget);
         let row: Vec<RayHit> = self
             .occlusion(o, nrm)
             .iter()
