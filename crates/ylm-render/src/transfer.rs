@@ -277,6 +277,16 @@ pub struct BakeControl<'a> {
     pub hits: Option<&'a HitCache>,
 }
 
+impl<'a> BakeControl<'a> {
+    /// This control with `own` as its hit cache where it has none.
+    fn or_hits<'b>(&self, own: Option<&'b HitCache>) -> BakeControl<'b>
+    where
+        'a: 'b,
+    {
+        BakeControl { hits: self.hits.or(own), ..*self }
+    }
+}
+
 impl std::fmt::Debug for BakeControl<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BakeControl")
@@ -602,15 +612,8 @@ impl TransferPlan {
                 // own rays, then the points, whose bounce reads their shadowed pass's rays
                 let vertex_ctl = BakeControl { hits: None, ..*ctl };
                 let (gather, extra) = self.points_gather(bounces, &vertex_ctl, 2 * np)?;
-                let own;
-                let ctl = match ctl.hits {
-                    Some(_) => *ctl,
-                    None => {
-                        own = HitCache::for_points(points, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
-                        BakeControl { hits: Some(&own), ..*ctl }
-                    }
-                };
-                let ctl = &ctl;
+                let own = ctl.hits.is_none().then(|| HitCache::for_points(points, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES));
+                let ctl = &ctl.or_hits(own.as_ref());
                 let total = extra + 2 * np;
                 self.run_pass(Pass::Shadowed, sites, 0..np, &mut out, ctl, extra, total)?;
                 let mut bounce = vec![0.0; np * n];
@@ -718,15 +721,8 @@ impl TransferPlan {
             TransferKind::Interreflected { bounces } => 1 + bounces,
         };
         // the bounces read the shadowed pass's rays back
-        let own;
-        let ctl = match (ctl.hits, n_passes > 1) {
-            (None, true) => {
-                own = HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
-                BakeControl { hits: Some(&own), ..*ctl }
-            }
-            _ => *ctl,
-        };
-        let ctl = &ctl;
+        let own = (ctl.hits.is_none() && n_passes > 1).then(|| HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES));
+        let ctl = &ctl.or_hits(own.as_ref());
         let total = nv * n_passes + later;
         let mut passes: Vec<Vec<f64>> = Vec::with_capacity(n_passes);
         for k in 0..n_passes {
@@ -757,15 +753,8 @@ impl TransferPlan {
             TransferKind::Interreflected { bounces } => {
                 // the diffuse total, exactly as `bake` sums it, then the glossy pass, all
                 // from one set of rays
-                let own;
-                let ctl = match ctl.hits {
-                    Some(_) => *ctl,
-                    None => {
-                        own = HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES);
-                        BakeControl { hits: Some(&own), ..*ctl }
-                    }
-                };
-                let ctl = &ctl;
+                let own = ctl.hits.is_none().then(|| HitCache::for_vertices(self, HitRecord::Hits, DEFAULT_HIT_CACHE_BYTES));
+                let ctl = &ctl.or_hits(own.as_ref());
                 let diffuse = sum_passes(&self.diffuse_passes(kind, ctl, nv)?);
                 let total = nv * (bounces + 2);
                 self.run_pass(Pass::GlossyInterreflected { diffuse: &diffuse }, Sites::Vertices, 0..nv, &mut out, ctl, (bounces + 1) * nv, total)?;
