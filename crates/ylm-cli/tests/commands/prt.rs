@@ -405,6 +405,15 @@ fn glossy_matrices_bake_resume_and_render_on_top_of_the_diffuse_transfer() {
     run_ok(ylm().args(args).args(["--glossy", "--threads", "2", "-o"]).arg(&out).arg(&mesh));
     let (a, b, c) = (ylm_io::npz::read(&out).unwrap(), ylm_io::npz::read(&reference).unwrap(), ylm_io::npz::read(&diffuse_only).unwrap());
     assert_eq!(f64s(a.get("glossy").unwrap()), f64s(b.get("glossy").unwrap()), "resumed glossy bits");
+    // no hit cache, or one that holds a few vertices (the rest cast again): the same bits
+    for gib in ["0", "0.00001"] {
+        let t = d.join(format!("cache{gib}.npz"));
+        run_ok(ylm().args(args).args(["--glossy", "--threads", "2", "--hit-cache", gib, "-o"]).arg(&t).arg(&mesh));
+        let t = ylm_io::npz::read(&t).unwrap();
+        for k in ["transfer", "glossy"] {
+            assert_eq!(f64s(t.get(k).unwrap()), f64s(b.get(k).unwrap()), "--hit-cache {gib}: {k}");
+        }
+    }
     assert_eq!(f64s(b.get("transfer").unwrap()), f64s(c.get("transfer").unwrap()), "--glossy leaves the diffuse transfer as it is");
     assert!(c.get("glossy").is_none());
     let g = b.get("glossy").unwrap();
