@@ -344,6 +344,24 @@ is applied to the irradiance maps shown.</p>
     ))
 }
 
+/// The embedded sky as an RGB light (n, 3) at `l_max`, projected from a `width` × width/2
+/// lat-long image and Hanning-windowed against the sun's ringing (the demo's PRT light).
+fn sky_light(l_max: usize, width: usize) -> Result<Vec<f64>, String> {
+    use ylm_core::envmap::{self, sky::Sky, Layout, NanPolicy};
+    let (w, h) = (width, width / 2);
+    let sky = Sky::default().latlong(w, h);
+    let mut light = envmap::project(&sky, w, h, 3, Layout::LatLong, l_max, true, NanPolicy::Error, Threads::All).map_err(|e| e.to_string())?;
+    ylm_core::window::Window::Hanning.apply(&mut light, l_max, 3).map_err(|e| e.to_string())?;
+    Ok(light)
+}
+
+/// A +z-up pinhole camera at distance `dist` from `target`, at azimuth `az` and elevation
+/// `el` (radians), looking at it with a vertical field of view `fov` (degrees); and its eye.
+fn orbit_camera(target: [f64; 3], az: f64, el: f64, dist: f64, fov: f64) -> Result<([f64; 3], ylm_render::Camera), String> {
+    let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
+    Ok((eye, ylm_render::Camera::look_at(eye, target, [0.0, 0.0, 1.0], fov).map_err(|e| e.to_string())?))
+}
+
 /// The demo's per-texel section: a ball over a coarse ground
 /// (`ylm_render::scene::texel_demo_scene`), baked interreflected per vertex and per texel of
 /// a UV atlas, shaded side by side under the sky, so the contact shadow the ground's few
@@ -351,17 +369,12 @@ is applied to the irradiance maps shown.</p>
 fn texel_section(dir: &Path) -> Result<String, String> {
     use crate::render::{mesh_exposure, write_image};
     use std::time::Instant;
-    use ylm_core::envmap::{self, sky::Sky, Layout, NanPolicy};
     use ylm_render::shading::{self, Background, TraceOptions};
-    use ylm_render::{Albedo, BakeControl, Bvh, Camera, TexelAtlas, TexelTransfer, TransferKind, TransferOptions, TransferPlan};
+    use ylm_render::{Albedo, BakeControl, Bvh, TexelAtlas, TexelTransfer, TransferKind, TransferOptions, TransferPlan};
     let e = |e: ylm_render::RenderError| e.to_string();
     let (l_max, rays, bounces, size) = (6usize, 1024usize, 1usize, 192usize);
     let n = (l_max + 1) * (l_max + 1);
-    let (sw, sh) = (256usize, 128usize);
-    let sky = Sky::default().latlong(sw, sh);
-    let mut light = envmap::project(&sky, sw, sh, 3, Layout::LatLong, l_max, true, NanPolicy::Error, Threads::All).map_err(|e| e.to_string())?;
-    ylm_core::window::Window::Hanning.apply(&mut light, l_max, 3).map_err(|e| e.to_string())?;
-    let light: Vec<f32> = light.iter().map(|&v| v as f32).collect();
+    let light: Vec<f32> = sky_light(l_max, 256)?.iter().map(|&v| v as f32).collect();
     let scene = ylm_render::scene::texel_demo_scene();
     let opts = TransferOptions { l_max, cs_phase: true, n_samples: rays, offset: 1e-4, albedo: Albedo::PerVertexChannels { channels: 3, values: scene.colour_flat() } };
     let plan = TransferPlan::new(&scene.mesh, &opts).map_err(e)?;
@@ -381,8 +394,7 @@ fn texel_section(dir: &Path) -> Result<String, String> {
     let bvh = Bvh::new(&scene.mesh.positions, &scene.mesh.triangles).map_err(e)?;
     let (az, el, dist) = (-60f64.to_radians(), 28f64.to_radians(), 5.2);
     let target = [0.0, 0.0, 0.35];
-    let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
-    let cam = Camera::look_at(eye, target, [0.0, 0.0, 1.0], 45.0).map_err(e)?;
+    let (_, cam) = orbit_camera(target, az, el, dist, 45.0)?;
     let topts = TraceOptions { width: w, height: h, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::All };
     let per_vertex = shading::trace_channels(&bvh, &scene.mesh.triangles, &vertex, n, 3, &cam, &topts).map_err(e)?;
     let per_texel = shading::trace_texels(&bvh, uvs, &texels, None, &cam, &topts).map_err(e)?;
@@ -417,19 +429,15 @@ Reproduce with <code>ylm prt MESH --texels 512 --mode interreflected -o transfer
 fn prt_section(dir: &Path) -> Result<String, String> {
     use crate::render::{about_up, mesh_exposure, write_image};
     use std::time::Instant;
-    use ylm_core::envmap::{self, sky::Sky, Layout, NanPolicy};
     use ylm_core::rotation::Rotation;
     use ylm_render::shading::{self, Background, TraceOptions};
-    use ylm_render::{Albedo, BakeControl, Bvh, Camera, TransferKind, TransferOptions, TransferPlan};
+    use ylm_render::{Albedo, BakeControl, Bvh, TransferKind, TransferOptions, TransferPlan};
     let e = |e: ylm_render::RenderError| e.to_string();
     let (l_max, rays, bounces) = (8usize, 256usize, 2usize);
     let n = (l_max + 1) * (l_max + 1);
     // the light: the embedded sky at l_max, Hanning-windowed against the sun's ringing
     let t = Instant::now();
-    let (sw, sh) = (512usize, 256usize);
-    let sky = Sky::default().latlong(sw, sh);
-    let mut light = envmap::project(&sky, sw, sh, 3, Layout::LatLong, l_max, true, NanPolicy::Error, Threads::All).map_err(|e| e.to_string())?;
-    ylm_core::window::Window::Hanning.apply(&mut light, l_max, 3).map_err(|e| e.to_string())?;
+    let light = sky_light(l_max, 512)?;
     let t_light = t.elapsed().as_secs_f64();
     // the scene and its transfer
     let t = Instant::now();
@@ -452,8 +460,7 @@ fn prt_section(dir: &Path) -> Result<String, String> {
     let bvh = Bvh::new(&scene.mesh.positions, &scene.mesh.triangles).map_err(e)?;
     let (az, el, dist) = (35f64.to_radians(), 24f64.to_radians(), 7.0);
     let target = [0.0, 0.2, 0.45];
-    let eye = [target[0] + dist * el.cos() * az.cos(), target[1] + dist * el.cos() * az.sin(), target[2] + dist * el.sin()];
-    let cam = Camera::look_at(eye, target, [0.0, 0.0, 1.0], 40.0).map_err(e)?;
+    let (eye, cam) = orbit_camera(target, az, el, dist, 40.0)?;
     let topts = TraceOptions { width: w, height: h, supersample: 2, background: Background::Light, cs_phase: true, threads: Threads::All };
     // glossy: shadowed transfer matrices at l_max 4 (one channel: shadowing has no colour),
     // turned into this camera's transfer vectors and added, × k_s, to the interreflected

@@ -230,8 +230,8 @@ enum Command {
         /// bounces and the glossy pass cast no rays of their own (24 bytes per occluded ray;
         /// vertices that do not fit are cast again; 0: keep none). The result does not
         /// depend on it.
-        #[arg(long, default_value_t = 2.0)]
-        hit_cache: f64,
+        #[arg(long, default_value = "2", value_parser = prt::parse_gib, allow_negative_numbers = true)]
+        hit_cache: usize,
         /// No progress bar.
         #[arg(long)]
         no_progress: bool,
@@ -366,7 +366,7 @@ fn main() -> ExitCode {
                 progress: !no_progress,
                 restart,
                 checkpoint_every,
-                hit_cache_bytes: if hit_cache.is_finite() && hit_cache > 0.0 { (hit_cache * (1u64 << 30) as f64).min(usize::MAX as f64) as usize } else { 0 },
+                hit_cache_bytes: hit_cache,
                 interrupt_after,
             },
             &output,

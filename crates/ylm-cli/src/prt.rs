@@ -160,6 +160,14 @@ pub fn parse_texels(s: &str) -> Result<(usize, usize), String> {
     }
 }
 
+/// `--hit-cache`: a size in GiB (≥ 0, finite) as bytes.
+pub fn parse_gib(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<f64>() {
+        Ok(g) if g.is_finite() && g >= 0.0 => Ok((g * (1u64 << 30) as f64).min(usize::MAX as f64) as usize),
+        _ => Err(format!("{s:?}; expected a size in GiB, a number >= 0 (0 keeps no hits)")),
+    }
+}
+
 /// Settings of one bake.
 pub struct Options {
     pub l_max: usize,

@@ -800,17 +800,17 @@ impl TransferPlan {
             }
         }
         if let Some(c) = ctl.hits {
-            let (want, kind) = match sites {
-                Sites::Vertices => (None, "vertices"),
-                Sites::Points(p) => (Some(p.len()), "surface points"),
+            let (points, kind) = match sites {
+                Sites::Vertices => (false, "vertices"),
+                Sites::Points(_) => (true, "surface points"),
             };
-            if c.points != want || c.rows.len() != n_sites {
+            if c.points != points || c.rows.len() != n_sites {
                 return Err(RenderError::InvalidArgument {
                     name: "hits",
                     message: format!(
                         "a hit cache for {} {}; expected one for these {n_sites} {kind}",
                         c.rows.len(),
-                        if c.points.is_some() { "surface points" } else { "vertices" }
+                        if c.points { "surface points" } else { "vertices" }
                     ),
                 });
             }
@@ -1153,8 +1153,8 @@ pub enum HitRecord {
 /// it from every worker. A cache belongs to one [`TransferPlan`] and one set of sites.
 pub struct HitCache {
     record: HitRecord,
-    /// `Some(P)` for P surface points, `None` for the plan's vertices.
-    points: Option<usize>,
+    /// For surface points (their count is `rows.len()`), not the plan's vertices.
+    points: bool,
     /// (sites,): each site's occluded rays in sample order, once recorded.
     rows: Vec<OnceLock<Box<[RayHit]>>>,
     bytes: AtomicUsize,
@@ -1166,7 +1166,7 @@ impl std::fmt::Debug for HitCache {
         f.debug_struct("HitCache")
             .field("record", &self.record)
             .field("sites", &self.rows.len())
-            .field("points", &self.points.is_some())
+            .field("points", &self.points)
             .field("bytes", &self.bytes())
             .field("budget", &self.budget)
             .finish()
@@ -1180,16 +1180,16 @@ pub const DEFAULT_HIT_CACHE_BYTES: usize = 2 << 30;
 impl HitCache {
     /// An empty cache for the vertices of `plan`.
     pub fn for_vertices(plan: &TransferPlan, record: HitRecord, budget: usize) -> HitCache {
-        HitCache::new(plan.n_vertices(), None, record, budget)
+        HitCache::new(plan.n_vertices(), false, record, budget)
     }
 
     /// An empty cache for the surface points `points` of `plan` (their count is checked
     /// when a pass uses it).
     pub fn for_points(points: &[SurfacePoint], record: HitRecord, budget: usize) -> HitCache {
-        HitCache::new(points.len(), Some(points.len()), record, budget)
+        HitCache::new(points.len(), true, record, budget)
     }
 
-    fn new(sites: usize, points: Option<usize>, record: HitRecord, budget: usize) -> HitCache {
+    fn new(sites: usize, points: bool, record: HitRecord, budget: usize) -> HitCache {
         HitCache { record, points, rows: (0..sites).map(|_| OnceLock::new()).collect(), bytes: AtomicUsize::new(0), budget }
     }
 

@@ -414,6 +414,11 @@ fn glossy_matrices_bake_resume_and_render_on_top_of_the_diffuse_transfer() {
             assert_eq!(f64s(t.get(k).unwrap()), f64s(b.get(k).unwrap()), "--hit-cache {gib}: {k}");
         }
     }
+    for bad in ["-1", "nan", "lots"] {
+        let e = run_err(ylm().args(args).args(["--hit-cache", bad, "-o"]).arg(d.join("bad.npz")).arg(&mesh));
+        assert!(e.contains("--hit-cache") && e.contains("GiB"), "{e}");
+        assert!(!d.join("bad.npz").exists());
+    }
     assert_eq!(f64s(b.get("transfer").unwrap()), f64s(c.get("transfer").unwrap()), "--glossy leaves the diffuse transfer as it is");
     assert!(c.get("glossy").is_none());
     let g = b.get("glossy").unwrap();
