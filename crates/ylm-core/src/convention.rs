@@ -70,7 +70,7 @@ fn check_real(coeffs: &[f64], l_max: usize, channels: usize, what: &'static str)
 
 /// A NaN or infinity is a [`CoreError::NonFinite`] naming its row (the first axis).
 fn check_finite(values: &[f64], row_len: usize, what: &'static str) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
+    match crate::error::first_non_finite(values) {
         Some(k) => Err(CoreError::NonFinite { what, row: k / row_len.max(1) }),
         None => Ok(()),
     }

@@ -52,3 +52,16 @@ pub enum CoreError {
 
 /// The core's result type.
 pub type Result<T> = std::result::Result<T, CoreError>;
+
+/// Index of the first NaN or infinity in `values`, if any. Each block of 256 values is
+/// first tested without branches (on the exponent bits, so it vectorises): the check of a
+/// transform's input then costs it a few percent at l_max 64 rather than ten.
+pub(crate) fn first_non_finite(values: &[f64]) -> Option<usize> {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    for (i, block) in values.chunks(256).enumerate() {
+        if block.iter().fold(false, |bad, v| bad | (v.to_bits() & EXP == EXP)) {
+            return block.iter().position(|v| !v.is_finite()).map(|k| i * 256 + k);
+        }
+    }
+    None
+}

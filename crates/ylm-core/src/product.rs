@@ -97,7 +97,7 @@ pub(crate) fn check_coeffs(what: &'static str, data: &[f64], l_max: usize, chann
 
 /// The first non-finite value of `data` (n, C), as an error naming its row.
 pub(crate) fn check_finite(what: &'static str, data: &[f64], channels: usize) -> Result<()> {
-    match data.iter().position(|v| !v.is_finite()) {
+    match crate::error::first_non_finite(data) {
         Some(p) => Err(CoreError::NonFinite { what, row: p / channels.max(1) }),
         None => Ok(()),
     }

@@ -52,6 +52,8 @@
 //! are skipped: $m > L\sin\theta + \max(100, L/100)$ (the criterion of libsharp / ducc0,
 //! \[1\]). The kernels run on 8 ring pairs at once, in AVX2 + FMA intrinsics where the CPU
 //! has them (module `avx2`); the portable code does the same operations in the same order.
+//! The tables of a column ($a_k, b_k$, $D_k$, $\epsilon_l$) are computed by the plan once
+//! when all of them fit [`COLUMN_TABLE_BYTES`] (to l_max ≈ 630), else per call and column.
 //!
 //! Parallelism: step 1 over fixed chunks of 16 m, step 2 over groups of 8 rings. Each output
 //! element is computed by the same code in the same order whatever the thread count, so the
@@ -96,11 +98,20 @@ pub struct ShtPlan {
     rho: Vec<f64>,
     seed_ratio: Vec<f64>,
     sq: SqrtTables,
-    /// one real FFT plan per ring length
-    ffts: HashMap<usize, RealFft>,
+    /// one real FFT plan per ring length, and the plan of each ring (an index into `ffts`)
+    ffts: Vec<RealFft>,
+    ring_fft: Vec<usize>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
+    /// The tables of every column m = 0..=l_max, computed once where they total at most
+    /// [`COLUMN_TABLE_BYTES`] (empty otherwise: each transform computes them per column).
+    columns: Vec<Column>,
 }
+
+/// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 630).
+/// At low l_max the tables cost a transform as much as a tenth of its time; at high l_max
+/// they cost under 3 % (bench/RESULTS.md), and are recomputed per call rather than held.
+const COLUMN_TABLE_BYTES: usize = 4 << 20;
 
 impl std::fmt::Debug for ShtPlan {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -197,11 +208,19 @@ impl ShtPlan {
             }
         }
         let mut planner = Planner::new();
-        let mut ffts = HashMap::new();
-        for &n in &grid.n_phi {
-            ffts.entry(n).or_insert_with(|| RealFft::new(n, &mut planner));
-        }
-        Ok(ShtPlan {
+        let mut ffts: Vec<RealFft> = Vec::new();
+        let mut slot: HashMap<usize, usize> = HashMap::new();
+        let ring_fft: Vec<usize> = grid
+            .n_phi
+            .iter()
+            .map(|&n| {
+                *slot.entry(n).or_insert_with(|| {
+                    ffts.push(RealFft::new(n, &mut planner));
+                    ffts.len() - 1
+                })
+            })
+            .collect();
+        let mut plan = ShtPlan {
             sq: SqrtTables::new(l_max + 2),
             grid,
             l_max,
@@ -213,8 +232,33 @@ impl ShtPlan {
             rho,
             seed_ratio,
             ffts,
+            ring_fft,
             simd: avx2::available(),
-        })
+            columns: Vec::new(),
+        };
+        // rec (16 B), d (8 B) and eps (16 B) per k ≈ (L − m)/2
+        if 10 * (l_max + 1) * (l_max + 1) <= COLUMN_TABLE_BYTES {
+            plan.columns = (0..=l_max)
+                .map(|m| {
+                    let mut col = Column::default();
+                    plan.column(m, &mut col);
+                    col
+                })
+                .collect();
+        }
+        Ok(plan)
+    }
+
+    /// The tables of column m: the plan's own, or computed into `scratch`.
+    #[inline(always)]
+    fn column_of<'a>(&'a self, m: usize, scratch: &'a mut Column) -> &'a Column {
+        match self.columns.get(m) {
+            Some(col) => col,
+            None => {
+                self.column(m, scratch);
+                scratch
+            }
+        }
     }
 
     /// The grid.
@@ -340,7 +384,7 @@ impl ShtPlan {
         threads: Threads,
     ) -> Result<()> {
         self.check(coeffs.len(), samples.len(), channels)?;
-        if let Some(i) = coeffs.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = crate::error::first_non_finite(coeffs) {
             return Err(CoreError::NonFinite {
                 what: "coefficient",
                 row: i / channels,
@@ -374,13 +418,13 @@ impl ShtPlan {
     fn synth_chunk(&self, chunk: usize, out: &mut [f64], by_m: &MMajor, c: usize) {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(self.l_max + 1);
-        let mut col = Column::default();
+        let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
             let dm = m - m0;
             let fm = &mut *out;
             let coeffs = by_m.row(m);
-            self.column(m, &mut col);
+            let col = self.column_of(m, &mut scratch);
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
             }
@@ -388,10 +432,10 @@ impl ShtPlan {
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.synth_column::<1>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
-                    2 => self.synth_column::<2>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
-                    3 => self.synth_column::<3>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
-                    _ => self.synth_column::<4>(m, dm, ch0, c, &col, &seeds, coeffs, fm),
+                    1 => self.synth_column::<1>(m, dm, ch0, c, col, &seeds, coeffs, fm),
+                    2 => self.synth_column::<2>(m, dm, ch0, c, col, &seeds, coeffs, fm),
+                    3 => self.synth_column::<3>(m, dm, ch0, c, col, &seeds, coeffs, fm),
+                    _ => self.synth_column::<4>(m, dm, ch0, c, col, &seeds, coeffs, fm),
                 }
                 ch0 += cg;
             }
@@ -529,7 +573,7 @@ impl ShtPlan {
             let mut buf = vec![0.0; nmax];
             let scratch_len = rings
                 .clone()
-                .map(|r| self.ffts[&self.grid.n_phi[r]].scratch_len())
+                .map(|r| self.ffts[self.ring_fft[r]].scratch_len())
                 .max()
                 .unwrap_or(0);
             let mut scratch = vec![Complex::new(0.0, 0.0); scratch_len];
@@ -578,10 +622,10 @@ impl ShtPlan {
                     let n = self.grid.n_phi[r];
                     if c == 1 {
                         // one channel: the ring's samples are contiguous, the FFT writes them
-                        self.ffts[&n].inverse(&specs[i], &mut out[pos..pos + n], &mut scratch);
+                        self.ffts[self.ring_fft[r]].inverse(&specs[i], &mut out[pos..pos + n], &mut scratch);
                     } else {
                         let buf = &mut buf[..n];
-                        self.ffts[&n].inverse(&specs[i], buf, &mut scratch);
+                        self.ffts[self.ring_fft[r]].inverse(&specs[i], buf, &mut scratch);
                         for (j, v) in buf.iter().enumerate() {
                             out[(pos + j) * c + k] = *v;
                         }
@@ -629,7 +673,7 @@ impl ShtPlan {
         threads: Threads,
     ) -> Result<()> {
         self.check(coeffs.len(), samples.len(), channels)?;
-        if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = crate::error::first_non_finite(samples) {
             return Err(CoreError::NonFinite {
                 what: "sample",
                 row: i / channels,
@@ -642,7 +686,7 @@ impl ShtPlan {
         // groups of RG rings per task, each with one set of buffers
         const RG: usize = 8;
         let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
-        let scratch_max = self.ffts.values().map(|f| f.scratch_len()).max().unwrap_or(0);
+        let scratch_max = self.ffts.iter().map(|f| f.scratch_len()).max().unwrap_or(0);
         for_chunks(threads, &mut g, per_r * RG, |gi, group| {
             let mut inp = vec![0.0; if c == 1 { 0 } else { n_max }];
             let mut spec_buf = vec![Complex::new(0.0, 0.0); n_max / 2 + 1];
@@ -650,7 +694,7 @@ impl ShtPlan {
             for (dr, out) in group.chunks_mut(per_r).enumerate() {
                 let r = gi * RG + dr;
                 let n = self.grid.n_phi[r];
-                let fft = &self.ffts[&n];
+                let fft = &self.ffts[self.ring_fft[r]];
                 let spec = &mut spec_buf[..n / 2 + 1];
                 let off = self.grid.offset(r);
                 let wr = if weighted { self.grid.weights[r] } else { 1.0 };
@@ -725,10 +769,10 @@ impl ShtPlan {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(l_max + 1);
         let mut out = Vec::new();
-        let mut col = Column::default();
+        let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
-            self.column(m, &mut col);
+            let col = self.column_of(m, &mut scratch);
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
             }
@@ -740,12 +784,26 @@ impl ShtPlan {
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.anal_column::<1>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
-                    2 => self.anal_column::<2>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
-                    3 => self.anal_column::<3>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
-                    _ => self.anal_column::<4>(m, ch0, c, &col, &seeds, g, per_r, cre, cim),
+                    1 => self.anal_column::<1>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
+                    2 => self.anal_column::<2>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
+                    3 => self.anal_column::<3>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
+                    _ => self.anal_column::<4>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
                 }
                 ch0 += cg;
+            }
+            if c == 1 {
+                // (one channel: no loop over channels, the order's sign tested once)
+                for l in m..=l_max {
+                    // SAFETY: as below.
+                    unsafe { coeffs.write(l * (l + 1) + m, cre[l - m]) };
+                }
+                if m > 0 {
+                    for l in m..=l_max {
+                        // SAFETY: as below.
+                        unsafe { coeffs.write(l * (l + 1) - m, cim[l - m]) };
+                    }
+                }
+                continue;
             }
             for l in m..=l_max {
                 let (base, i) = (l * (l + 1), (l - m) * c);
@@ -1126,6 +1184,15 @@ impl MMajor {
             o += (l_max + 3).saturating_sub(m) * c;
         }
         let (mut pos, mut neg) = (vec![0.0; o], vec![0.0; o]);
+        if c == 1 {
+            // (one channel: no loop over channels, which costs more than the copy)
+            for_tiles(l_max, |l, m| {
+                let (base, i) = (l * (l + 1), offs[m] + l - m);
+                pos[i] = coeffs[base + m];
+                neg[i] = if m > 0 { coeffs[base - m] } else { 0.0 };
+            });
+            return MMajor { pos, neg, offs };
+        }
         for_tiles(l_max, |l, m| {
             let base = l * (l + 1);
             {
@@ -1389,6 +1456,40 @@ mod tests {
                 assert!(out[0].iter().zip(&out[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "synthesis, l_max {l_max}, c {c}");
                 assert!(back[0].iter().zip(&back[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "analysis, l_max {l_max}, c {c}");
             }
+        }
+    }
+
+    /// A plan's own column tables and tables computed per call give the same bits, and the
+    /// one-channel paths (regrouping, scatter) agree with the general ones: each channel of a
+    /// two-channel transform equals the one-channel transform of that channel.
+    #[test]
+    fn held_column_tables_and_one_channel_paths_change_no_bit() {
+        let (grid, l_max) = (RingGrid::gauss_legendre(61, 122).unwrap(), 60);
+        let mut plan = ShtPlan::new(grid, l_max, true).unwrap();
+        assert_eq!(plan.columns.len(), l_max + 1, "l_max 60 is within COLUMN_TABLE_BYTES");
+        let (n, ns) = (plan.n_coeffs(), plan.grid().n_samples());
+        let (coeffs, samples) = (data(2 * n, 3), data(2 * ns, 5));
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let run = |plan: &ShtPlan, c: usize, coeffs: &[f64], samples: &[f64]| {
+            let (mut out, mut back) = (vec![0.0; ns * c], vec![0.0; n * c]);
+            plan.synthesis(coeffs, &mut out, c, Threads::Count(1)).unwrap();
+            plan.analysis(samples, &mut back, c, Threads::Count(1)).unwrap();
+            (out, back)
+        };
+        let held = run(&plan, 2, &coeffs, &samples);
+        let columns = std::mem::take(&mut plan.columns);
+        let per_call = run(&plan, 2, &coeffs, &samples);
+        plan.columns = columns;
+        assert_eq!(bits(&held.0), bits(&per_call.0), "synthesis");
+        assert_eq!(bits(&held.1), bits(&per_call.1), "analysis");
+        for ch in 0..2 {
+            let c1: Vec<f64> = coeffs.iter().skip(ch).step_by(2).copied().collect();
+            let s1: Vec<f64> = samples.iter().skip(ch).step_by(2).copied().collect();
+            let one = run(&plan, 1, &c1, &s1);
+            let two_out: Vec<f64> = held.0.iter().skip(ch).step_by(2).copied().collect();
+            let two_back: Vec<f64> = held.1.iter().skip(ch).step_by(2).copied().collect();
+            assert_eq!(bits(&one.0), bits(&two_out), "synthesis, channel {ch}");
+            assert_eq!(bits(&one.1), bits(&two_back), "analysis, channel {ch}");
         }
     }
 }
