@@ -53,7 +53,7 @@
 //! \[1\]). The kernels run on 8 ring pairs at once, in AVX2 + FMA intrinsics where the CPU
 //! has them (module `avx2`); the portable code does the same operations in the same order.
 //! The tables of a column ($a_k, b_k$, $D_k$, $\epsilon_l$) are computed by the plan once
-//! when all of them fit [`COLUMN_TABLE_BYTES`] (to l_max ≈ 630), else per call and column.
+//! when all of them fit `COLUMN_TABLE_BYTES` (to l_max ≈ 630), else per call and column.
 //!
 //! Parallelism: step 1 over fixed chunks of 16 m, step 2 over groups of 8 rings. Each output
 //! element is computed by the same code in the same order whatever the thread count, so the
