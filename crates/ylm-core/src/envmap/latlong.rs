@@ -25,16 +25,18 @@
 //!   odd m would carry a square-root singularity at the poles), so the rule converges
 //!   like $x^{2q}/(2q)!$ with $x = (L+1)\Delta\theta/2$; $q$ is the smallest that puts this
 //!   below $10^{-17}$ (4 nodes for a 1024-row map at L = 8).
-//! - **Kernels.** Rows of 2 to 4 channels (RGB, RGBA) with $4 \mid W$ take the *lane
-//!   kernel*: each pixel is read as one vector of four f64 lanes (its channels, then the
-//!   next pixel's first values, carried along unused: one vector load and conversion,
-//!   nothing de-interleaved), the pixels $j$, $W/2-1-j$,
-//!   $W/2+j$, $W-1-j$ are folded in registers, and the sums run in blocks of at most
-//!   [`MAX_BLOCK`] that read the same folded vector (one broadcast table entry and one fused
-//!   multiply-add per sum and column, accumulators in registers), [`COLS_PER_PASS`] columns
-//!   per pass so that the folded vectors stay in L1. Other rows (one channel, more than
-//!   four, or $4 \nmid W$) go channel-major: the row to f64 per channel, then fold and dot
-//!   products. Both sum in a fixed order and agree to rounding.
+//! - **Kernels.** Rows of 2 to 4 channels (RGB, RGBA) with $4 \mid W$ take the *plane
+//!   kernel*: the fold reads four consecutive columns at each of the pixels $j$,
+//!   $W/2-1-j$, $W/2+j$, $W-1-j$ (vector loads of exactly those pixels), de-interleaves them
+//!   into one four-column vector per channel (the mirrored runs reversed in the same
+//!   shuffle), converts to f64 and folds, so that a folded vector holds four columns of one
+//!   channel. The sums then run in blocks of at most [`max_block`] sums that read the same
+//!   folded vectors: per block and four columns, one table load shared by the C channels and
+//!   one fused multiply-add per sum and channel, accumulators in registers, four column
+//!   lanes added at the end of the row. [`COLS_PER_PASS`] columns per pass keep the folded
+//!   vectors in L1. Other rows (one channel, more than four, or $4 \nmid W$) go
+//!   channel-major: the row to f64 per channel, then fold and dot products. Both sum in a
+//!   fixed order and agree to rounding.
 //! - Rows are processed in fixed chunks of [`ROWS_PER_CHUNK`]; each chunk's partial sums are
 //!   added in chunk order, so results do not depend on the thread count. Nothing of the size
 //!   of the image is allocated: peak memory is the image itself plus O(L·W + L²·C) per thread.
@@ -52,25 +54,6 @@ pub trait Pixel: Copy + Send + Sync + 'static {
     fn to_f64(self) -> f64;
     /// The slice as f32 when it is one (the type the AVX2 fold reads), else `None`.
     fn as_f32(p: &[Self]) -> Option<&[f32]>;
-}
-
-/// Pixel `i` (its first value at `p[i·C]`) as four f64 lanes, channels in lanes 0..C.
-/// Reads four values with one vector load and conversion where the slice allows it, so
-/// lanes C..4 then hold the next pixel's first values: they are carried along (every lane
-/// is independent) and never read back; at the end of the image they are 0.
-#[inline(always)]
-fn load_lanes<T: Pixel, const C: usize>(p: &[T], i: usize) -> [f64; 4] {
-    let k = i * C;
-    match p.get(k..k + 4) {
-        Some(v) => [v[0].to_f64(), v[1].to_f64(), v[2].to_f64(), v[3].to_f64()],
-        None => {
-            let mut out = [0.0; 4];
-            for l in 0..C {
-                out[l] = p[k + l].to_f64();
-            }
-            out
-        }
-    }
 }
 
 impl Pixel for f32 {
@@ -138,7 +121,7 @@ struct PhiTables {
     folded: bool,
     cos: Vec<f64>,
     sin: Vec<f64>,
-    /// the same tables regrouped for the lane kernel (folded rows only)
+    /// the same tables regrouped for the plane kernel (folded rows of 2 to 4 channels only)
     blocks: Vec<SumBlock>,
 }
 
@@ -152,9 +135,9 @@ enum Fold {
     OddMinus = 3,
 }
 
-/// Up to [`MAX_BLOCK`] φ sums that read the same folded vector, with their table stored
-/// column-major, `tab[j·N + k]` (the N factors of one column are adjacent, so the kernel
-/// broadcasts them from one cache line).
+/// Up to [`max_block`] φ sums that read the same folded vectors, with their table stored by
+/// groups of four columns: `tab[(g·N + k)·4 + q]` is sum k's factor at column 4g + q (0 past
+/// the last column), so one aligned vector load serves the C channels of a group.
 struct SumBlock {
     fold: Fold,
     /// (m, sine?) of each sum
@@ -162,15 +145,22 @@ struct SumBlock {
     tab: Vec<f64>,
 }
 
-/// Most sums per block: N accumulators of 4 lanes stay in registers (AVX2 has 16).
-const MAX_BLOCK: usize = 8;
+/// Most sums per block for C channels: the N·C four-lane accumulators, the C folded vectors
+/// of a group and its table vector fit AVX2's 16 registers (N·C ≤ 12).
+pub const fn max_block(channels: usize) -> usize {
+    match channels {
+        2 => 6,
+        3 => 4,
+        _ => 3,
+    }
+}
 
-/// Folded columns per pass of the lane kernel: the four folded vectors of one pass (4 × 32 B
-/// per column) stay in L1 while every block reads them.
+/// Folded columns per pass of the plane kernel (a multiple of 4): the folded vectors of one
+/// pass (4 kinds × C channels × 32 B per four columns) stay in L1 while every block reads them.
 const COLS_PER_PASS: usize = 128;
 
 impl PhiTables {
-    fn new(width: usize, l_max: usize) -> Self {
+    fn new(width: usize, l_max: usize, channels: usize) -> Self {
         let folded = width % 4 == 0 && width >= 4;
         let len = if folded { width / 4 } else { width };
         let dphi = 2.0 * std::f64::consts::PI / width as f64;
@@ -184,16 +174,17 @@ impl PhiTables {
             }
         }
         let mut blocks = Vec::new();
-        if folded {
+        if folded && (2..=4).contains(&channels) {
+            let groups = len.div_ceil(4);
             for (fold, sine, first) in [(Fold::EvenPlus, false, 0), (Fold::EvenMinus, true, 2), (Fold::OddMinus, false, 1), (Fold::OddPlus, true, 1)] {
                 let ms: Vec<usize> = (first..=l_max).step_by(2).collect();
-                for group in ms.chunks(MAX_BLOCK) {
+                for group in ms.chunks(max_block(channels)) {
                     let table = if sine { &sin } else { &cos };
                     let n = group.len();
-                    let mut tab = vec![0.0; n * len];
+                    let mut tab = vec![0.0; groups * n * 4];
                     for j in 0..len {
                         for (k, &m) in group.iter().enumerate() {
-                            tab[j * n + k] = table[m * len + j];
+                            tab[((j / 4) * n + k) * 4 + j % 4] = table[m * len + j];
                         }
                     }
                     blocks.push(SumBlock { fold, sums: group.iter().map(|&m| (m, sine)).collect(), tab });
@@ -204,157 +195,227 @@ impl PhiTables {
     }
 }
 
-/// `$f::<N, U>(args)` for a block of run-time size `n` (1..=[`MAX_BLOCK`]), with U the
-/// number of interleaved accumulator sets: enough independent FMA chains (N·U ≥ 4) to hide
-/// the FMA latency, at most 8 accumulators so that they stay in registers. The one table
-/// of (N, U) for both [`block_sums`] and [`avx2::block_sums`].
+/// `$f::<C, N, U>(args)` for C channels and a block of run-time size `n`
+/// (1..=[`max_block`]`(C)`), with U the number of interleaved accumulator sets: enough
+/// independent FMA chains (N·C·U ≥ 8) to hide the FMA latency, at most 12 accumulators so
+/// that they stay in registers. The one table of (N, U) for both [`block_sums`] and
+/// [`avx2::block_sums`].
 macro_rules! by_block_size {
-    ($f:ident, $n:expr, $($arg:expr),*) => {
-        match $n {
-            1 => $f::<1, 4>($($arg),*),
-            2 => $f::<2, 4>($($arg),*),
-            3 => $f::<3, 2>($($arg),*),
-            4 => $f::<4, 2>($($arg),*),
-            5 => $f::<5, 1>($($arg),*),
-            6 => $f::<6, 1>($($arg),*),
-            7 => $f::<7, 1>($($arg),*),
-            _ => $f::<8, 1>($($arg),*),
+    ($f:ident, $c:expr, $n:expr, $($arg:expr),*) => {
+        match ($c, $n) {
+            (2, 1) => $f::<2, 1, 4>($($arg),*),
+            (2, 2) => $f::<2, 2, 2>($($arg),*),
+            (2, 3) => $f::<2, 3, 2>($($arg),*),
+            (2, 4) => $f::<2, 4, 1>($($arg),*),
+            (2, 5) => $f::<2, 5, 1>($($arg),*),
+            (2, _) => $f::<2, 6, 1>($($arg),*),
+            (3, 1) => $f::<3, 1, 4>($($arg),*),
+            (3, 2) => $f::<3, 2, 2>($($arg),*),
+            (3, 3) => $f::<3, 3, 1>($($arg),*),
+            (3, _) => $f::<3, 4, 1>($($arg),*),
+            (_, 1) => $f::<4, 1, 2>($($arg),*),
+            (_, 2) => $f::<4, 2, 1>($($arg),*),
+            (_, _) => $f::<4, 3, 1>($($arg),*),
         }
     };
 }
 
-/// `acc[k] += Σ_j tab[j·N + k] · fold[j]` for one block: column i goes to accumulator set
-/// i mod U (U from `by_block_size!`, set 0 starting from `acc`), the tail after the last full
-/// group of U to set 0, then the sets are added pairwise. A fixed order, shared bit for bit
-/// with [`avx2::block_sums`].
+/// `acc[k·C + ch] += Σ_g tab[(g·N + k)·4 ..][lane] · fold[g·C + ch][lane]` for one block, lane
+/// by lane (lane q holds the columns 4g + q): group g goes to accumulator set g mod U (U from
+/// `by_block_size!`, set 0 starting from `acc`), the tail after the last full run of U
+/// groups to set 0, then the sets are added pairwise. A fixed order, shared bit for bit with
+/// [`avx2::block_sums`].
 #[inline(always)]
-fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-    let u_n = U;
-    let mut a = [[[0.0f64; 4]; N]; U];
-    a[0].copy_from_slice(&acc[..N]);
-    let full = fold.len() / u_n * u_n;
-    let fma = |a: &mut [[f64; 4]; N], f: &[f64; 4], t: &[f64]| {
-        for k in 0..N {
-            for l in 0..4 {
-                a[k][l] = t[k].mul_add(f[l], a[k][l]);
-            }
-        }
-    };
-    for i in (0..full).step_by(u_n) {
-        for u in 0..u_n {
-            fma(&mut a[u], &fold[i + u], &tab[(i + u) * N..(i + u + 1) * N]);
-        }
-    }
-    for i in full..fold.len() {
-        fma(&mut a[0], &fold[i], &tab[i * N..(i + 1) * N]);
-    }
+fn block_sums<const C: usize, const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    let n_groups = fold.len() / C;
+    let mut a = [[[[0.0f64; 4]; C]; N]; U];
     for k in 0..N {
-        for l in 0..4 {
-            acc[k][l] = match U {
-                1 => a[0][k][l],
-                2 => a[0][k][l] + a[1][k][l],
-                _ => (a[0][k][l] + a[1][k][l]) + (a[2 % U][k][l] + a[3 % U][k][l]),
-            };
+        for ch in 0..C {
+            a[0][k][ch] = acc[k * C + ch];
         }
     }
-}
-
-/// [`block_sums`] for a run-time N (1..=[`MAX_BLOCK`]).
-#[inline(always)]
-fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-    by_block_size!(block_sums, n, fold, tab, acc)
-}
-
-/// The folded vectors of columns `cols` of one row (`row` starts at the row's first value
-/// and may run on to the end of the image), pixels as four f64 lanes (portable version of
-/// [`avx2::fold`]). With `zero_bad`, non-finite values are read as 0.
-#[inline(always)]
-fn fold_lanes<T: Pixel, const C: usize>(row: &[T], width: usize, cols: std::ops::Range<usize>, out: &mut [Vec<[f64; 4]>; 4], zero_bad: bool) {
-    let half = width / 2;
-    let [ep, em, op, om] = out;
-    let n = cols.len();
-    let (ep, em, op, om) = (&mut ep[..n], &mut em[..n], &mut op[..n], &mut om[..n]);
-    for (i, j) in cols.enumerate() {
-        let mut p = [load_lanes::<T, C>(row, j), load_lanes::<T, C>(row, half - 1 - j), load_lanes::<T, C>(row, half + j), load_lanes::<T, C>(row, width - 1 - j)];
-        if zero_bad {
-            for v in p.iter_mut().flatten() {
-                if !v.is_finite() {
-                    *v = 0.0;
+    let fma = |a: &mut [[[f64; 4]; C]; N], g: usize| {
+        for k in 0..N {
+            let t = &tab[(g * N + k) * 4..(g * N + k) * 4 + 4];
+            for ch in 0..C {
+                let f = &fold[g * C + ch];
+                for q in 0..4 {
+                    a[k][ch][q] = t[q].mul_add(f[q], a[k][ch][q]);
                 }
             }
         }
-        let [p0, p1, p2, p3] = p;
-        for l in 0..4 {
-            let (s0, d0) = (p0[l] + p2[l], p0[l] - p2[l]);
-            let (s1, d1) = (p1[l] + p3[l], p1[l] - p3[l]);
-            ep[i][l] = s0 + s1;
-            em[i][l] = s0 - s1;
-            op[i][l] = d0 + d1;
-            om[i][l] = d0 - d1;
+    };
+    let full = n_groups / U * U;
+    for g in (0..full).step_by(U) {
+        for u in 0..U {
+            fma(&mut a[u], g + u);
+        }
+    }
+    for g in full..n_groups {
+        fma(&mut a[0], g);
+    }
+    for k in 0..N {
+        for ch in 0..C {
+            for q in 0..4 {
+                acc[k * C + ch][q] = match U {
+                    1 => a[0][k][ch][q],
+                    2 => a[0][k][ch][q] + a[1][k][ch][q],
+                    _ => (a[0][k][ch][q] + a[1][k][ch][q]) + (a[2 % U][k][ch][q] + a[3 % U][k][ch][q]),
+                };
+            }
         }
     }
 }
 
-/// The lane kernel's two loops in AVX2 + FMA intrinsics: LLVM keeps `[f64; 4]` arrays in
+/// [`block_sums`] for run-time C (2..=4) and N (1..=[`max_block`]`(C)`).
+#[inline(always)]
+fn block_sums_dyn(c: usize, n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    by_block_size!(block_sums, c, n, fold, tab, acc)
+}
+
+/// The folded vectors of the column groups `groups` (columns 4g..4g + 4) of one row (`row`
+/// holds the row's W·C values), one four-column vector per channel: `out[kind][(g − base)·C
+/// + ch]` for group g, columns past W/4 zero (portable version of
+/// [`avx2::fold`]). With `zero_bad`, non-finite values are read as 0.
+#[inline(always)]
+fn fold_planes<T: Pixel, const C: usize>(row: &[T], width: usize, groups: std::ops::Range<usize>, base: usize, out: &mut [Vec<[f64; 4]>; 4], zero_bad: bool) {
+    let (half, len) = (width / 2, width / 4);
+    let [ep, em, op, om] = out;
+    let read = |idx: usize, ch: usize| {
+        let v = row[idx * C + ch].to_f64();
+        if zero_bad && !v.is_finite() {
+            0.0
+        } else {
+            v
+        }
+    };
+    for g in groups {
+        for ch in 0..C {
+            let o = (g - base) * C + ch;
+            for q in 0..4 {
+                let j = 4 * g + q;
+                if j >= len {
+                    (ep[o][q], em[o][q], op[o][q], om[o][q]) = (0.0, 0.0, 0.0, 0.0);
+                    continue;
+                }
+                let (p0, p1, p2, p3) = (read(j, ch), read(half - 1 - j, ch), read(half + j, ch), read(width - 1 - j, ch));
+                let (s0, d0) = (p0 + p2, p0 - p2);
+                let (s1, d1) = (p1 + p3, p1 - p3);
+                ep[o][q] = s0 + s1;
+                em[o][q] = s0 - s1;
+                op[o][q] = d0 + d1;
+                om[o][q] = d0 - d1;
+            }
+        }
+    }
+}
+
+/// The plane kernel's two loops in AVX2 + FMA intrinsics: LLVM keeps `[f64; 4]` arrays in
 /// scalar registers (measured: the portable fold compiled to `vaddsd` per lane, 3–4× slower).
-/// Same operations in the same order as [`fold_lanes`] and [`block_sums`], so the bits agree.
+/// Same operations in the same order as [`fold_planes`] and [`block_sums`], so the bits agree.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
+
+    /// The immediate of `_mm_shuffle_ps` that takes lanes w, x of its first operand and y, z
+    /// of its second (`_MM_SHUFFLE(z, y, x, w)`, unstable in `std::arch`).
+    const fn shuf(z: i32, y: i32, x: i32, w: i32) -> i32 {
+        (z << 6) | (y << 4) | (x << 2) | w
+    }
 
     /// Whether this CPU runs the kernels below.
     pub fn available() -> bool {
         is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
     }
 
-    /// Pixel `i` of `p` (its first value at `p[i·C]`) as four f64 lanes; the four-value load
-    /// of [`super::load_lanes`], falling back to it at the end of the slice.
+    /// The four pixels starting at `p` (4·C values) de-interleaved: one vector per channel,
+    /// pixels in ascending order, or descending with `REV`.
+    ///
+    /// # Safety
+    /// AVX2 available; `p[0..4·C]` readable.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn load<const C: usize>(p: &[f32], i: usize) -> __m256d {
-        let k = i * C;
-        if k + 4 <= p.len() {
-            // SAFETY: p[k..k + 4] is in bounds (checked above); loadu has no alignment needs.
-            unsafe { _mm256_cvtps_pd(_mm_loadu_ps(p.as_ptr().add(k))) }
-        } else {
-            let v = super::load_lanes::<f32, C>(p, i);
-            // SAFETY: four f64 values, unaligned load.
-            unsafe { _mm256_loadu_pd(v.as_ptr()) }
+    unsafe fn planes<const C: usize, const REV: bool>(p: *const f32) -> [__m128; C] {
+        // SAFETY: the caller guarantees 4·C readable values; loadu has no alignment needs.
+        unsafe {
+            let mut out = [_mm_setzero_ps(); C];
+            match C {
+                2 => {
+                    // a = [r0 g0 r1 g1], b = [r2 g2 r3 g3]
+                    let (a, b) = (_mm_loadu_ps(p), _mm_loadu_ps(p.add(4)));
+                    if REV {
+                        out[0] = _mm_shuffle_ps::<{ shuf(0, 2, 0, 2) }>(b, a);
+                        out[1] = _mm_shuffle_ps::<{ shuf(1, 3, 1, 3) }>(b, a);
+                    } else {
+                        out[0] = _mm_shuffle_ps::<{ shuf(2, 0, 2, 0) }>(a, b);
+                        out[1] = _mm_shuffle_ps::<{ shuf(3, 1, 3, 1) }>(a, b);
+                    }
+                }
+                3 => {
+                    // a = [r0 g0 b0 r1], b = [g1 b1 r2 g2], c = [b2 r3 g3 b3]
+                    let (a, b, c) = (_mm_loadu_ps(p), _mm_loadu_ps(p.add(4)), _mm_loadu_ps(p.add(8)));
+                    let bc_r = _mm_blend_ps::<0b0010>(b, c); // [b0 c1 b2 b3]
+                    let ab_g = _mm_blend_ps::<0b0001>(a, b); // [b0 a1 a2 a3]
+                    let bc_g = _mm_blend_ps::<0b0100>(b, c); // [b0 b1 c2 b3]
+                    let ab_b = _mm_blend_ps::<0b0010>(a, b); // [a0 b1 a2 a3]
+                    if REV {
+                        out[0] = _mm_shuffle_ps::<{ shuf(0, 3, 2, 1) }>(bc_r, a); // [c1 b2 a3 a0]
+                        out[1] = _mm_shuffle_ps::<{ shuf(1, 0, 3, 2) }>(bc_g, ab_g); // [c2 b3 b0 a1]
+                        out[2] = _mm_shuffle_ps::<{ shuf(2, 1, 0, 3) }>(c, ab_b); // [c3 c0 b1 a2]
+                    } else {
+                        out[0] = _mm_shuffle_ps::<{ shuf(1, 2, 3, 0) }>(a, bc_r); // [a0 a3 b2 c1]
+                        out[1] = _mm_shuffle_ps::<{ shuf(2, 3, 0, 1) }>(ab_g, bc_g); // [a1 b0 b3 c2]
+                        out[2] = _mm_shuffle_ps::<{ shuf(3, 0, 1, 2) }>(ab_b, c); // [a2 b1 c0 c3]
+                    }
+                }
+                _ => {
+                    // one pixel per vector: a 4 × 4 transpose
+                    let (a, b, c, d) = (_mm_loadu_ps(p), _mm_loadu_ps(p.add(4)), _mm_loadu_ps(p.add(8)), _mm_loadu_ps(p.add(12)));
+                    let (t0, t1) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d)); // [r0 r1 g0 g1], [r2 r3 g2 g3]
+                    let (t2, t3) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d)); // [b0 b1 α0 α1], [b2 b3 α2 α3]
+                    let v = [_mm_movelh_ps(t0, t1), _mm_movehl_ps(t1, t0), _mm_movelh_ps(t2, t3), _mm_movehl_ps(t3, t2)];
+                    for ch in 0..C.min(4) {
+                        out[ch] = if REV { _mm_shuffle_ps::<{ shuf(0, 1, 2, 3) }>(v[ch], v[ch]) } else { v[ch] };
+                    }
+                }
+            }
+            out
         }
     }
 
-    /// [`super::fold_lanes`] without `zero_bad`.
+    /// [`super::fold_planes`] without `zero_bad`, for whole groups only.
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA ([`available`]); `cols` lie in `0..width/4` and `row`
-    /// holds at least `width·C` values.
+    /// The CPU must have AVX2 and FMA ([`available`]); `4·groups.end <= width/4`, `row`
+    /// holds at least `width·C` values and every `out[kind]` at least `(groups.end − base)·C`
+    /// (checked).
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn fold<const C: usize>(row: &[f32], width: usize, cols: std::ops::Range<usize>, out: &mut [Vec<[f64; 4]>; 4]) {
+    pub unsafe fn fold<const C: usize>(row: &[f32], width: usize, groups: std::ops::Range<usize>, base: usize, out: &mut [Vec<[f64; 4]>; 4]) {
         let half = width / 2;
+        assert!(base <= groups.start && 4 * groups.end <= width / 4 && row.len() >= width * C && out.iter().all(|o| o.len() >= (groups.end - base) * C));
         let [ep, em, op, om] = out;
-        let n = cols.len();
-        let (ep, em, op, om) = (&mut ep[..n], &mut em[..n], &mut op[..n], &mut om[..n]);
-        assert!(cols.end <= width / 4 && row.len() >= width * C);
-        // every four-value load stays inside `row` when it runs past the last pixel by
-        // 4 − C values (always, but on the image's last row)
-        let unchecked = row.len() >= (width - 1) * C + 4;
         let p = row.as_ptr();
-        for (i, j) in cols.enumerate() {
-            // SAFETY: AVX2 is enabled on this function. Unchecked loads read p[k..k + 4] with
-            // k = idx·C, idx < width, inside `row` by `unchecked`; the stores write
-            // ep[i] .. om[i], i < n.
+        for g in groups {
+            let (i, j) = (g - base, 4 * g);
+            // SAFETY: AVX2 is enabled on this function. The four runs of four pixels start at
+            // pixels j, half − 4 − j, half + j and width − 4 − j, all with j + 4 <= width/4,
+            // so they lie inside the row's width·C values; the stores write out[..][i·C + ch]
+            // with i < groups.end − base (asserted above).
             unsafe {
-                let [p0, p1, p2, p3] = if unchecked {
-                    [j, half - 1 - j, half + j, width - 1 - j].map(|idx| _mm256_cvtps_pd(_mm_loadu_ps(p.add(idx * C))))
-                } else {
-                    [load::<C>(row, j), load::<C>(row, half - 1 - j), load::<C>(row, half + j), load::<C>(row, width - 1 - j)]
-                };
-                let (s0, d0) = (_mm256_add_pd(p0, p2), _mm256_sub_pd(p0, p2));
-                let (s1, d1) = (_mm256_add_pd(p1, p3), _mm256_sub_pd(p1, p3));
-                _mm256_storeu_pd(ep.get_unchecked_mut(i).as_mut_ptr(), _mm256_add_pd(s0, s1));
-                _mm256_storeu_pd(em.get_unchecked_mut(i).as_mut_ptr(), _mm256_sub_pd(s0, s1));
-                _mm256_storeu_pd(op.get_unchecked_mut(i).as_mut_ptr(), _mm256_add_pd(d0, d1));
-                _mm256_storeu_pd(om.get_unchecked_mut(i).as_mut_ptr(), _mm256_sub_pd(d0, d1));
+                let p0 = planes::<C, false>(p.add(j * C));
+                let p1 = planes::<C, true>(p.add((half - 4 - j) * C));
+                let p2 = planes::<C, false>(p.add((half + j) * C));
+                let p3 = planes::<C, true>(p.add((width - 4 - j) * C));
+                for ch in 0..C {
+                    let (v0, v1, v2, v3) = (_mm256_cvtps_pd(p0[ch]), _mm256_cvtps_pd(p1[ch]), _mm256_cvtps_pd(p2[ch]), _mm256_cvtps_pd(p3[ch]));
+                    let (s0, d0) = (_mm256_add_pd(v0, v2), _mm256_sub_pd(v0, v2));
+                    let (s1, d1) = (_mm256_add_pd(v1, v3), _mm256_sub_pd(v1, v3));
+                    let o = i * C + ch;
+                    _mm256_storeu_pd(ep.get_unchecked_mut(o).as_mut_ptr(), _mm256_add_pd(s0, s1));
+                    _mm256_storeu_pd(em.get_unchecked_mut(o).as_mut_ptr(), _mm256_sub_pd(s0, s1));
+                    _mm256_storeu_pd(op.get_unchecked_mut(o).as_mut_ptr(), _mm256_add_pd(d0, d1));
+                    _mm256_storeu_pd(om.get_unchecked_mut(o).as_mut_ptr(), _mm256_sub_pd(d0, d1));
+                }
             }
         }
     }
@@ -362,56 +423,66 @@ mod avx2 {
     /// [`super::block_sums`] (the same accumulator sets and order), accumulators in registers.
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA; `tab.len() >= fold.len()·N`, `acc.len() >= N`.
+    /// The CPU must have AVX2 and FMA; `fold.len()` a multiple of C, `tab.len() >=
+    /// fold.len() / C · N · 4`, `acc.len() >= N·C`.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn block_sums<const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
-        let u_n = U;
-        let n_cols = fold.len();
-        assert!(tab.len() >= n_cols * N && acc.len() >= N);
+    pub unsafe fn block_sums<const C: usize, const N: usize, const U: usize>(fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+        let n_groups = fold.len() / C;
+        assert!(tab.len() >= n_groups * N * 4 && acc.len() >= N * C);
         let (f, t) = (fold.as_ptr() as *const f64, tab.as_ptr());
-        // SAFETY: AVX2 and FMA are enabled on this function; column i reads f[4i..4i + 4]
-        // and t[iN..iN + N] with i < n_cols (asserted above); acc[k], k < N.
+        // SAFETY: AVX2 and FMA are enabled on this function; group g reads f[4(gC + ch)..][..4]
+        // and t[4(gN + k)..][..4] with g < n_groups (asserted above); acc[kC + ch], k < N.
         unsafe {
-            let mut a = [[_mm256_setzero_pd(); N]; U];
+            let mut a = [[[_mm256_setzero_pd(); C]; N]; U];
             for k in 0..N {
-                a[0][k] = _mm256_loadu_pd(acc[k].as_ptr());
+                for ch in 0..C {
+                    a[0][k][ch] = _mm256_loadu_pd(acc[k * C + ch].as_ptr());
+                }
             }
-            let full = n_cols / u_n * u_n;
-            let mut i = 0;
-            while i < full {
-                for u in 0..u_n {
-                    let fv = _mm256_loadu_pd(f.add(4 * (i + u)));
-                    for k in 0..N {
-                        a[u][k] = _mm256_fmadd_pd(_mm256_broadcast_sd(&*t.add((i + u) * N + k)), fv, a[u][k]);
+            let step = |a: &mut [[__m256d; C]; N], g: usize| {
+                let mut fv = [_mm256_setzero_pd(); C];
+                for ch in 0..C {
+                    fv[ch] = _mm256_loadu_pd(f.add(4 * (g * C + ch)));
+                }
+                for k in 0..N {
+                    let tv = _mm256_loadu_pd(t.add(4 * (g * N + k)));
+                    for ch in 0..C {
+                        a[k][ch] = _mm256_fmadd_pd(tv, fv[ch], a[k][ch]);
                     }
                 }
-                i += u_n;
-            }
-            for i in full..n_cols {
-                let fv = _mm256_loadu_pd(f.add(4 * i));
-                for k in 0..N {
-                    a[0][k] = _mm256_fmadd_pd(_mm256_broadcast_sd(&*t.add(i * N + k)), fv, a[0][k]);
+            };
+            let full = n_groups / U * U;
+            let mut g = 0;
+            while g < full {
+                for u in 0..U {
+                    step(&mut a[u], g + u);
                 }
+                g += U;
+            }
+            for g in full..n_groups {
+                step(&mut a[0], g);
             }
             for k in 0..N {
-                let r = match U {
-                    1 => a[0][k],
-                    2 => _mm256_add_pd(a[0][k], a[1][k]),
-                    _ => _mm256_add_pd(_mm256_add_pd(a[0][k], a[1][k]), _mm256_add_pd(a[2 % U][k], a[3 % U][k])),
-                };
-                _mm256_storeu_pd(acc[k].as_mut_ptr(), r);
+                for ch in 0..C {
+                    let r = match U {
+                        1 => a[0][k][ch],
+                        2 => _mm256_add_pd(a[0][k][ch], a[1][k][ch]),
+                        _ => _mm256_add_pd(_mm256_add_pd(a[0][k][ch], a[1][k][ch]), _mm256_add_pd(a[2 % U][k][ch], a[3 % U][k][ch])),
+                    };
+                    _mm256_storeu_pd(acc[k * C + ch].as_mut_ptr(), r);
+                }
             }
         }
     }
 
-    /// [`block_sums`] for a run-time N (1..=[`super::MAX_BLOCK`]).
+    /// [`block_sums`] for run-time C (2..=4) and N (1..=[`super::max_block`]`(C)`).
     ///
     /// # Safety
     /// As [`block_sums`].
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn block_sums_dyn(n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
+    pub unsafe fn block_sums_dyn(c: usize, n: usize, fold: &[[f64; 4]], tab: &[f64], acc: &mut [[f64; 4]]) {
         // SAFETY: forwarded.
-        unsafe { by_block_size!(block_sums, n, fold, tab, acc) }
+        unsafe { by_block_size!(block_sums, c, n, fold, tab, acc) }
     }
 }
 
@@ -421,14 +492,13 @@ mod avx2 {
     pub fn available() -> bool {
         false
     }
-    pub unsafe fn fold<const C: usize>(_: &[f32], _: usize, _: std::ops::Range<usize>, _: &mut [Vec<[f64; 4]>; 4]) {
+    pub unsafe fn fold<const C: usize>(_: &[f32], _: usize, _: std::ops::Range<usize>, _: usize, _: &mut [Vec<[f64; 4]>; 4]) {
         unreachable!()
     }
-    pub unsafe fn block_sums_dyn(_: usize, _: &[[f64; 4]], _: &[f64], _: &mut [[f64; 4]]) {
+    pub unsafe fn block_sums_dyn(_: usize, _: usize, _: &[[f64; 4]], _: &[f64], _: &mut [[f64; 4]]) {
         unreachable!()
     }
 }
-
 /// Dot product in a fixed order (four lanes, then (l0 + l2) + (l1 + l3), then the tail).
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -580,23 +650,35 @@ impl<T: Pixel> Chunk<'_, T> {
         let lambda = row_integrals(&thetas, &wsin, n_rows, l_max);
         // φ: fold each row and take the sums A_m, B_m
         let len = phi.len;
-        // the lane kernel: folded rows of 2 to 4 channels, each pixel one vector of four f64
-        // lanes (its channels first), so nothing is de-interleaved; otherwise the
-        // channel-major path (`phi_sums`)
-        let lanes = phi.folded && (2..=4).contains(&c);
+        // the plane kernel: folded rows of 2 to 4 channels, four columns of one channel per
+        // vector; otherwise the channel-major path (`phi_sums`)
+        let planes = phi.folded && (2..=4).contains(&c);
         let simd = avx2::available();
-        debug_assert!(!lanes || phi.blocks[0].sums[0] == (0, false), "A_0 is the first sum");
-        let mut vals = vec![0.0; if lanes { 0 } else { width * c }];
-        let mut fold = vec![0.0; if lanes { 0 } else { 4 * len }];
+        debug_assert!(!planes || phi.blocks[0].sums[0] == (0, false), "A_0 is the first sum");
+        let mut vals = vec![0.0; if planes { 0 } else { width * c }];
+        let mut fold = vec![0.0; if planes { 0 } else { 4 * len }];
         let mut a_m = vec![0.0; nl * c];
         let mut b_m = vec![0.0; nl * c];
-        let sqrt2 = std::f64::consts::SQRT_2;
-        let mut folds: [Vec<[f64; 4]>; 4] = std::array::from_fn(|_| if lanes { vec![[0.0; 4]; COLS_PER_PASS.min(len)] } else { Vec::new() });
+        // the combine's factor per m: (−1)^m √2 Δφ sinc(mΔφ/2) (no √2 for m = 0)
+        let factor: Vec<f64> = (0..=l_max)
+            .map(|m| {
+                let f = dphi * sinc_factor(m, dphi);
+                match m {
+                    0 => f,
+                    _ if cs_phase && m % 2 == 1 => -(f * std::f64::consts::SQRT_2),
+                    _ => f * std::f64::consts::SQRT_2,
+                }
+            })
+            .collect();
+        // column groups of four: the last may be partial (its missing columns read as 0)
+        let (groups, whole) = (len.div_ceil(4), len / 4);
+        let per_pass = COLS_PER_PASS / 4;
+        let mut folds: [Vec<[f64; 4]>; 4] = std::array::from_fn(|_| if planes { vec![[0.0; 4]; per_pass.min(groups) * c] } else { Vec::new() });
         let n_sums: usize = phi.blocks.iter().map(|b| b.sums.len()).sum();
-        let mut acc = vec![[0.0f64; 4]; if lanes { n_sums } else { 0 }];
+        let mut acc = vec![[0.0f64; 4]; if planes { n_sums * c } else { 0 }];
         for (ri, r) in rows.clone().enumerate() {
-            if lanes {
-                let row = &pixels[r * width * c..];
+            if planes {
+                let row = &pixels[r * width * c..(r + 1) * width * c];
                 // A_0 = Σ e⁺ (the first sum of the first block, table entries 1) is finite
                 // iff every value of the row is (f32 or f64 values summed in f64 cannot
                 // overflow, and a NaN or ±∞ propagates through the folds and the sum), so
@@ -604,54 +686,65 @@ impl<T: Pixel> Chunk<'_, T> {
                 // with the bad values read as 0, or reported.
                 for zero_bad in [false, true] {
                     acc.fill([0.0; 4]);
-                    let mut j0 = 0;
-                    while j0 < len {
-                        let j1 = (j0 + COLS_PER_PASS).min(len);
+                    let mut g0 = 0;
+                    while g0 < groups {
+                        let g1 = (g0 + per_pass).min(groups);
+                        // whole groups by the AVX2 fold where it applies, the rest portable
+                        let fast_end = match (T::as_f32(row), zero_bad) {
+                            (Some(_), false) if simd => g1.min(whole),
+                            _ => g0,
+                        };
                         // (a match, not a closure: everything stays inlined in the SIMD entry point)
-                        match (T::as_f32(row), zero_bad) {
-                            // SAFETY: AVX2 and FMA checked (`simd`); j1 <= W/4 and the row holds W·C values
-                            (Some(row), false) if simd => unsafe {
+                        if fast_end > g0 {
+                            let row32 = T::as_f32(row).unwrap_or(&[]);
+                            // SAFETY: AVX2 and FMA checked (`simd`); 4·fast_end <= W/4, the row
+                            // holds W·C values and every fold buffer per_pass·C vectors
+                            unsafe {
                                 match c {
-                                    2 => avx2::fold::<2>(row, width, j0..j1, &mut folds),
-                                    3 => avx2::fold::<3>(row, width, j0..j1, &mut folds),
-                                    _ => avx2::fold::<4>(row, width, j0..j1, &mut folds),
+                                    2 => avx2::fold::<2>(row32, width, g0..fast_end, g0, &mut folds),
+                                    3 => avx2::fold::<3>(row32, width, g0..fast_end, g0, &mut folds),
+                                    _ => avx2::fold::<4>(row32, width, g0..fast_end, g0, &mut folds),
                                 }
-                            },
-                            _ => match c {
-                                2 => fold_lanes::<T, 2>(row, width, j0..j1, &mut folds, zero_bad),
-                                3 => fold_lanes::<T, 3>(row, width, j0..j1, &mut folds, zero_bad),
-                                _ => fold_lanes::<T, 4>(row, width, j0..j1, &mut folds, zero_bad),
-                            },
+                            }
+                        }
+                        if g1 > fast_end {
+                            match c {
+                                2 => fold_planes::<T, 2>(row, width, fast_end..g1, g0, &mut folds, zero_bad),
+                                3 => fold_planes::<T, 3>(row, width, fast_end..g1, g0, &mut folds, zero_bad),
+                                _ => fold_planes::<T, 4>(row, width, fast_end..g1, g0, &mut folds, zero_bad),
+                            }
                         }
                         let mut k0 = 0;
                         for b in &phi.blocks {
                             let nb = b.sums.len();
-                            let f = &folds[b.fold as usize][..j1 - j0];
-                            let (tab, dst) = (&b.tab[j0 * nb..j1 * nb], &mut acc[k0..k0 + nb]);
+                            let f = &folds[b.fold as usize][..(g1 - g0) * c];
+                            let (tab, dst) = (&b.tab[g0 * nb * 4..g1 * nb * 4], &mut acc[k0 * c..(k0 + nb) * c]);
                             if simd {
-                                // SAFETY: AVX2 and FMA checked; tab holds nb values per column of f
-                                unsafe { avx2::block_sums_dyn(nb, f, tab, dst) }
+                                // SAFETY: AVX2 and FMA checked; tab holds nb·4 values per group of f
+                                unsafe { avx2::block_sums_dyn(c, nb, f, tab, dst) }
                             } else {
-                                block_sums_dyn(nb, f, tab, dst);
+                                block_sums_dyn(c, nb, f, tab, dst);
                             }
                             k0 += nb;
                         }
-                        j0 = j1;
+                        g0 = g1;
                     }
-                    if acc[0][..c].iter().all(|v| v.is_finite()) {
+                    if acc[..c].iter().flatten().all(|v| v.is_finite()) {
                         break;
                     }
                     if nan == NanPolicy::Error {
                         return Err(first_bad(pixels, width * c, c, rows.clone()));
                     }
                 }
-                a_m.fill(0.0);
-                b_m.fill(0.0);
+                // the four column lanes of each sum, in a fixed order
                 let mut k0 = 0;
                 for b in &phi.blocks {
                     for (k, &(m, sine)) in b.sums.iter().enumerate() {
                         let dst = if sine { &mut b_m } else { &mut a_m };
-                        dst[m * c..(m + 1) * c].copy_from_slice(&acc[k0 + k][..c]);
+                        for ch in 0..c {
+                            let v = acc[(k0 + k) * c + ch];
+                            dst[m * c + ch] = (v[0] + v[1]) + (v[2] + v[3]);
+                        }
                     }
                     k0 += b.sums.len();
                 }
@@ -662,13 +755,7 @@ impl<T: Pixel> Chunk<'_, T> {
             let lam = &lambda[ri * tri..(ri + 1) * tri];
             let mut col_start = 0;
             for m in 0..=l_max {
-                let mut f = dphi * sinc_factor(m, dphi);
-                if m > 0 {
-                    f *= sqrt2;
-                    if cs_phase && m % 2 == 1 {
-                        f = -f;
-                    }
-                }
+                let f = factor[m];
                 for l in m..=l_max {
                     let w = f * lam[col_start + l - m];
                     let ip = (l * (l + 1) + m) * c;
@@ -810,7 +897,7 @@ pub fn project_latlong<T: Pixel>(
         });
     }
     let n = (l_max + 1) * (l_max + 1);
-    let phi = PhiTables::new(width, l_max);
+    let phi = PhiTables::new(width, l_max, channels);
     let q = nodes_per_row(l_max, std::f64::consts::PI / height as f64);
     let gl = gauss_legendre(q);
     let chunks: Vec<std::ops::Range<usize>> =
@@ -850,8 +937,8 @@ mod tests {
     }
 
     #[test]
-    fn lane_kernel_matches_the_channel_major_path() {
-        // every channel of a C-channel map (lane kernel) against that channel alone (the
+    fn plane_kernel_matches_the_channel_major_path() {
+        // every channel of a C-channel map (plane kernel) against that channel alone (the
         // channel-major path), including widths whose last pass is one column
         for (w, h, c, l_max) in [(64, 32, 3, 8), (16, 8, 2, 5), (40, 20, 4, 12), (8, 4, 3, 3), (4, 2, 3, 2), (1028, 7, 3, 17), (2 * 260, 260, 3, 0)] {
             let px = pixels(w * h * c, (w * c) as u64);
@@ -869,6 +956,47 @@ mod tests {
     }
 
     #[test]
+    fn avx2_plane_kernels_agree_bit_for_bit_with_the_portable_code() {
+        if !avx2::available() {
+            return;
+        }
+        // 96 columns: W/4 = 24 folded columns, 6 groups; groups 1..6 written from base 1,
+        // so both folds are offset, and 5 groups leave a tail for every U
+        let width = 96;
+        let groups = width / 16;
+        for c in 2..=4 {
+            let row = pixels(width * c, 7 + c as u64);
+            let mut fast: [Vec<[f64; 4]>; 4] = std::array::from_fn(|_| vec![[0.0; 4]; (groups - 1) * c]);
+            let mut portable = fast.clone();
+            // SAFETY: AVX2 checked above; 4·groups <= W/4, the row holds W·C values
+            unsafe {
+                match c {
+                    2 => avx2::fold::<2>(&row, width, 1..groups, 1, &mut fast),
+                    3 => avx2::fold::<3>(&row, width, 1..groups, 1, &mut fast),
+                    _ => avx2::fold::<4>(&row, width, 1..groups, 1, &mut fast),
+                }
+            }
+            match c {
+                2 => fold_planes::<f32, 2>(&row, width, 1..groups, 1, &mut portable, false),
+                3 => fold_planes::<f32, 3>(&row, width, 1..groups, 1, &mut portable, false),
+                _ => fold_planes::<f32, 4>(&row, width, 1..groups, 1, &mut portable, false),
+            }
+            assert_eq!(fast, portable, "fold, {c} channels");
+            for n in 1..=max_block(c) {
+                let tab: Vec<f64> = pixels((groups - 1) * n * 4, n as u64).iter().map(|&v| v as f64).collect();
+                let start: Vec<[f64; 4]> = pixels(n * c * 4, 99).chunks(4).map(|v| [v[0], v[1], v[2], v[3]].map(f64::from)).collect();
+                for f in &fast {
+                    let (mut a, mut b) = (start.clone(), start.clone());
+                    // SAFETY: AVX2 checked; tab holds n·4 values per group of f
+                    unsafe { avx2::block_sums_dyn(c, n, f, &tab, &mut a) };
+                    block_sums_dyn(c, n, f, &tab, &mut b);
+                    assert_eq!(a, b, "sums, {c} channels, block of {n}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn bits_do_not_depend_on_threads_or_the_pixel_type() {
         let (w, h, c) = (128, 64, 3);
         let px = pixels(w * h * c, 9);
@@ -879,7 +1007,7 @@ mod tests {
     }
 
     #[test]
-    fn non_finite_pixels_in_the_lane_kernel() {
+    fn non_finite_pixels_in_the_plane_kernel() {
         let (w, h, c) = (32, 16, 3);
         for (k, bad) in [(0usize, f32::NAN), (3 * (5 * w + 17) + 2, f32::INFINITY), (w * h * c - 1, f32::NEG_INFINITY)] {
             let mut px = pixels(w * h * c, 4);
