@@ -604,6 +604,7 @@ fn row_integrals(thetas: &[f64], wsin: &[f64], n_rows: usize, l_max: usize) -> V
 
 /// One chunk of rows → its partial coefficients (n, C).
 struct Chunk<'a, T: Pixel> {
+    /// the chunk's own rows: (rows.len(), W, C)
     pixels: &'a [T],
     width: usize,
     height: usize,
@@ -678,7 +679,7 @@ impl<T: Pixel> Chunk<'_, T> {
         let mut acc = vec![[0.0f64; 4]; if planes { n_sums * c } else { 0 }];
         for (ri, r) in rows.clone().enumerate() {
             if planes {
-                let row = &pixels[r * width * c..(r + 1) * width * c];
+                let row = &pixels[(r - rows.start) * width * c..(r - rows.start + 1) * width * c];
                 // A_0 = Σ e⁺ (the first sum of the first block, table entries 1) is finite
                 // iff every value of the row is (f32 or f64 values summed in f64 cannot
                 // overflow, and a NaN or ±∞ propagates through the folds and the sum), so
@@ -794,7 +795,7 @@ impl<T: Pixel> Chunk<'_, T> {
         b_m: &mut [f64],
     ) -> Result<()> {
         let len = phi.len;
-        let row = &pixels[r * width * c..(r + 1) * width * c];
+        let row = &pixels[(r - rows.start) * width * c..(r - rows.start + 1) * width * c];
         let mut bad = false;
         for (j, px) in row.chunks_exact(c).enumerate() {
             for (ch, &v) in px.iter().enumerate() {
@@ -859,11 +860,165 @@ fn dispatch<J: pulp::WithSimd>(job: J) -> J::Output {
     pulp::Arch::new().dispatch(job)
 }
 
-/// The error naming the first non-finite pixel (row-major) of `rows`.
+/// The error naming the first non-finite pixel (row-major index in the image) of the chunk
+/// `pixels`, which holds the rows `rows`.
 fn first_bad<T: Pixel>(pixels: &[T], row_len: usize, c: usize, rows: std::ops::Range<usize>) -> CoreError {
-    let start = rows.start * row_len;
-    let k = pixels[start..rows.end * row_len].iter().position(|v| !v.to_f64().is_finite()).unwrap_or(0);
-    CoreError::NonFinite { what: "pixel (row-major index)", row: (start + k) / c }
+    let k = pixels.iter().position(|v| !v.to_f64().is_finite()).unwrap_or(0);
+    CoreError::NonFinite { what: "pixel (row-major index)", row: (rows.start * row_len + k) / c }
+}
+
+/// The pixel-exact projection of lat-long maps of one size (module docs): the φ tables and θ
+/// rule, and the fixed chunks of [`ROWS_PER_CHUNK`] rows whose partial sums, added in chunk
+/// order, give the coefficients. [`project_latlong`] runs it on an image in memory,
+/// [`project_latlong_stream`] on rows as a decoder produces them, with the same bits.
+pub struct LatLongPlan {
+    width: usize,
+    height: usize,
+    channels: usize,
+    l_max: usize,
+    cs_phase: bool,
+    nan: NanPolicy,
+    phi: PhiTables,
+    gl: (Vec<f64>, Vec<f64>),
+}
+
+impl LatLongPlan {
+    /// Plan for (H, W, C) = (`height`, `width`, `channels`) maps to degree `l_max`.
+    ///
+    /// # Errors
+    /// [`CoreError::LMaxOutOfRange`] from [`crate::sh::check_l_max`];
+    /// [`CoreError::ShapeMismatch`] when a size is 0.
+    pub fn new(width: usize, height: usize, channels: usize, l_max: usize, cs_phase: bool, nan: NanPolicy) -> Result<Self> {
+        crate::sh::check_l_max(l_max as i64)?;
+        if width == 0 || height == 0 || channels == 0 {
+            return Err(CoreError::ShapeMismatch {
+                what: "lat-long size",
+                expected: "height, width and channels ≥ 1".into(),
+                got: format!("({height}, {width}, {channels})"),
+            });
+        }
+        let q = nodes_per_row(l_max, std::f64::consts::PI / height as f64);
+        Ok(LatLongPlan { width, height, channels, l_max, cs_phase, nan, phi: PhiTables::new(width, l_max, channels), gl: gauss_legendre(q) })
+    }
+
+    /// Number of chunks, ⌈H / [`ROWS_PER_CHUNK`]⌉.
+    pub fn n_chunks(&self) -> usize {
+        self.height.div_ceil(ROWS_PER_CHUNK)
+    }
+
+    /// The rows of chunk `k`.
+    pub fn chunk_rows(&self, k: usize) -> std::ops::Range<usize> {
+        let s = k * ROWS_PER_CHUNK;
+        s.min(self.height)..(s + ROWS_PER_CHUNK).min(self.height)
+    }
+
+    /// Values per row, W·C.
+    pub fn row_len(&self) -> usize {
+        self.width * self.channels
+    }
+
+    /// Number of coefficients times channels of the result, (l_max+1)²·C.
+    pub fn out_len(&self) -> usize {
+        (self.l_max + 1) * (self.l_max + 1) * self.channels
+    }
+
+    /// The partial coefficients (n, C) of chunk `k` from its pixels (rows.len(), W, C).
+    ///
+    /// # Errors
+    /// [`CoreError::ShapeMismatch`] for a wrong pixel count; [`CoreError::NonFinite`] naming
+    /// the first bad pixel (row-major index in the image) under [`NanPolicy::Error`].
+    pub fn project_chunk<T: Pixel>(&self, k: usize, pixels: &[T]) -> Result<Vec<f64>> {
+        let rows = self.chunk_rows(k);
+        if pixels.len() != rows.len() * self.row_len() || rows.is_empty() {
+            return Err(CoreError::ShapeMismatch {
+                what: "lat-long chunk pixels",
+                expected: format!("{} rows of {} values (chunk {k} of {})", rows.len(), self.row_len(), self.n_chunks()),
+                got: format!("{} values", pixels.len()),
+            });
+        }
+        let LatLongPlan { width, height, channels, l_max, cs_phase, nan, .. } = *self;
+        dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &self.phi, gl: &self.gl })
+    }
+
+    /// The coefficients (n, C): the chunks' partial sums added in chunk order, the first
+    /// error (in chunk order) returned.
+    fn sum<E>(&self, parts: impl IntoIterator<Item = std::result::Result<Vec<f64>, E>>) -> std::result::Result<Vec<f64>, E> {
+        let mut out = vec![0.0; self.out_len()];
+        for p in parts {
+            for (o, v) in out.iter_mut().zip(p?) {
+                *o += v;
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// [`project_latlong`] on rows produced as they are needed, as by a decoder: `fill(rows,
+/// buf)` must write the f32 pixels of `rows` (top first, (rows.len(), W, C)) into `buf`, and
+/// is called once per chunk, in order, on the calling thread. With more than one thread
+/// each chunk is projected by the pool while the next is filled; with one, in turn. The
+/// result has the bits of [`project_latlong`] on the whole image, for any thread count.
+///
+/// Peak memory: with one thread one chunk; with more, the chunks filled but not yet
+/// projected (at most the image).
+///
+/// # Errors
+/// The first error in chunk order: a chunk's projection error (a non-finite pixel), or
+/// `fill`'s error, after which no more rows are asked for.
+pub fn project_latlong_stream<E>(
+    plan: &LatLongPlan,
+    threads: Threads,
+    mut fill: impl FnMut(std::ops::Range<usize>, &mut [f32]) -> std::result::Result<(), E> + Send,
+) -> std::result::Result<Vec<f64>, E>
+where
+    E: From<CoreError> + Send,
+{
+    let n_chunks = plan.n_chunks();
+    if threads.resolve() <= 1 || n_chunks == 1 {
+        let mut buf = Vec::new();
+        let mut parts = Vec::with_capacity(n_chunks);
+        for k in 0..n_chunks {
+            let rows = plan.chunk_rows(k);
+            buf.resize(rows.len() * plan.row_len(), 0.0);
+            if let Err(e) = fill(rows, &mut buf) {
+                parts.push(Err(e));
+                break;
+            }
+            parts.push(plan.project_chunk(k, &buf[..]).map_err(E::from));
+        }
+        return plan.sum(parts);
+    }
+    let results: Vec<std::sync::Mutex<Option<Result<Vec<f64>>>>> = (0..n_chunks).map(|_| std::sync::Mutex::new(None)).collect();
+    let filled = crate::parallel::install(threads, || {
+        rayon::scope(|s| {
+            for k in 0..n_chunks {
+                let rows = plan.chunk_rows(k);
+                let mut buf = vec![0.0f32; rows.len() * plan.row_len()];
+                if let Err(e) = fill(rows, &mut buf) {
+                    return Err((k, e));
+                }
+                let slot = &results[k];
+                s.spawn(move |_| {
+                    let r = plan.project_chunk(k, &buf[..]);
+                    *slot.lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+                });
+            }
+            Ok(())
+        })
+    });
+    let done = match &filled {
+        Ok(()) => n_chunks,
+        Err((k, _)) => *k,
+    };
+    let mut parts = Vec::with_capacity(done + 1);
+    for slot in results.into_iter().take(done) {
+        let r = slot.into_inner().unwrap_or_else(|p| p.into_inner()).expect("every spawned chunk ran before the scope ended");
+        parts.push(r.map_err(E::from));
+    }
+    if let Err((_, e)) = filled {
+        parts.push(Err(e));
+    }
+    plan.sum(parts)
 }
 
 /// Pixel-exact projection of a lat-long map (module docs), `l_max <=` [`PIXEL_EXACT_L_MAX`]
@@ -896,26 +1051,20 @@ pub fn project_latlong<T: Pixel>(
             got: format!("{} values", pixels.len()),
         });
     }
-    let n = (l_max + 1) * (l_max + 1);
-    let phi = PhiTables::new(width, l_max, channels);
-    let q = nodes_per_row(l_max, std::f64::consts::PI / height as f64);
-    let gl = gauss_legendre(q);
-    let chunks: Vec<std::ops::Range<usize>> =
-        (0..height).step_by(ROWS_PER_CHUNK).map(|s| s..(s + ROWS_PER_CHUNK).min(height)).collect();
-    let job = |rows: std::ops::Range<usize>| dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &phi, gl: &gl });
-    let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || chunks.len() == 1 {
-        chunks.into_iter().map(job).collect()
+    let plan = LatLongPlan::new(width, height, channels, l_max, cs_phase, nan)?;
+    let row_len = plan.row_len();
+    let job = |k: usize| {
+        let rows = plan.chunk_rows(k);
+        plan.project_chunk(k, &pixels[rows.start * row_len..rows.end * row_len])
+    };
+    let n_chunks = plan.n_chunks();
+    let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || n_chunks == 1 {
+        (0..n_chunks).map(job).collect()
     } else {
         use rayon::prelude::*;
-        crate::parallel::install(threads, || chunks.into_par_iter().map(job).collect())
+        crate::parallel::install(threads, || (0..n_chunks).into_par_iter().map(job).collect())
     };
-    let mut out = vec![0.0; n * channels];
-    for p in parts {
-        for (o, v) in out.iter_mut().zip(p?) {
-            *o += v;
-        }
-    }
-    Ok(out)
+    plan.sum(parts)
 }
 
 #[cfg(test)]
@@ -993,6 +1142,55 @@ mod tests {
                     assert_eq!(a, b, "sums, {c} channels, block of {n}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn streamed_rows_give_the_bits_of_the_image_in_memory() {
+        // 37 rows: three chunks of 16, 16 and 5
+        let (w, h, c, l_max) = (64, 37, 3, 6);
+        let px = pixels(w * h * c, 21);
+        let whole = run(&px, w, h, c, l_max, NanPolicy::Error, 1).unwrap();
+        let plan = LatLongPlan::new(w, h, c, l_max, true, NanPolicy::Error).unwrap();
+        assert_eq!(plan.n_chunks(), 3);
+        for t in [1, 2, 3] {
+            let mut asked = Vec::new();
+            let got = project_latlong_stream(&plan, Threads::Count(t), |rows, buf: &mut [f32]| {
+                asked.push(rows.clone());
+                buf.copy_from_slice(&px[rows.start * w * c..rows.end * w * c]);
+                Ok::<(), CoreError>(())
+            })
+            .unwrap();
+            assert_eq!(got, whole, "{t} threads");
+            assert_eq!(asked, vec![0..16, 16..32, 32..37]);
+        }
+        // a failing source stops at its chunk; an earlier chunk's bad pixel is reported first
+        let mut bad = px.clone();
+        bad[3 * (20 * w + 5)] = f32::NAN;
+        for t in [1, 2] {
+            let mut calls = 0;
+            let e = project_latlong_stream(&plan, Threads::Count(t), |rows, buf: &mut [f32]| {
+                calls += 1;
+                if rows.start == 32 {
+                    return Err(CoreError::FunctionFailed("source failed".into()));
+                }
+                buf.copy_from_slice(&bad[rows.start * w * c..rows.end * w * c]);
+                Ok(())
+            })
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains(&format!("row {}", 20 * w + 5)), "{e}");
+            assert_eq!(calls, 3);
+            let e = project_latlong_stream(&plan, Threads::Count(t), |rows, buf: &mut [f32]| {
+                if rows.start == 16 {
+                    return Err(CoreError::FunctionFailed("source failed".into()));
+                }
+                buf.copy_from_slice(&px[rows.start * w * c..rows.end * w * c]);
+                Ok(())
+            })
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("source failed"), "{e}");
         }
     }
 
