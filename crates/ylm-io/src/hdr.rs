@@ -104,24 +104,8 @@ pub fn decode(bytes: &[u8]) -> Result<Image, IoError> {
         inv_scale,
         data_start,
     } = header;
-    let data = &bytes[data_start..];
-
-    // Cheapest possible scanline is 4 bytes (one pixel followed by old-style runs), so a
-    // file shorter than 4 bytes per scanline cannot be complete. Checked before any
-    // allocation; the pixel buffer then grows only as scanlines actually decode.
+    check_length(&res, &bytes[data_start..])?;
     let (n_scan, scan_len) = (res.n_scan, res.scan_len);
-    if scan_len > 0 {
-        let need = n_scan as u128 * 4;
-        if need > data.len() as u128 {
-            return Err(IoError::Truncated {
-                format: FORMAT,
-                location: format!("pixel data ({n_scan} scanlines of {scan_len} pixels)"),
-                expected: need.min(u64::MAX as u128) as u64,
-                found: data.len() as u64,
-            });
-        }
-    }
-
     let mut reader = ScanReader {
         bytes,
         pos: data_start,
@@ -134,19 +118,133 @@ pub fn decode(bytes: &[u8]) -> Result<Image, IoError> {
         line.clear();
         reader.scanline(i, scan_len, &mut line, &mut planar)?;
         debug_assert_eq!(line.len(), scan_len);
-        out.reserve(scan_len * 3);
-        for &p in &line {
-            let rgb = rgbe_to_rgb(p);
-            for c in 0..3 {
-                out.push(if inv_scale[c] == 1.0 {
-                    rgb[c]
-                } else {
-                    (rgb[c] as f64 * inv_scale[c]) as f32
-                });
-            }
-        }
+        let start = out.len();
+        out.resize(start + scan_len * 3, 0.0);
+        to_linear(&line, &inv_scale, &mut out[start..]);
     }
     Ok(res.reorient(out))
+}
+
+/// The cheapest possible scanline is 4 bytes (one pixel followed by old-style runs), so a
+/// file shorter than 4 bytes per scanline cannot be complete. Checked before any
+/// allocation; the pixel buffer then grows only as scanlines actually decode.
+fn check_length(res: &Resolution, data: &[u8]) -> Result<(), IoError> {
+    let (n_scan, scan_len) = (res.n_scan, res.scan_len);
+    if scan_len > 0 {
+        let need = n_scan as u128 * 4;
+        if need > data.len() as u128 {
+            return Err(IoError::Truncated {
+                format: FORMAT,
+                location: format!("pixel data ({n_scan} scanlines of {scan_len} pixels)"),
+                expected: need.min(u64::MAX as u128) as u64,
+                found: data.len() as u64,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One decoded scanline of RGBE pixels to linear RGB (`out`: 3 values per pixel), with
+/// `EXPOSURE`/`COLORCORR` divided out.
+fn to_linear(line: &[[u8; 4]], inv_scale: &[f64; 3], out: &mut [f32]) {
+    for (&p, o) in line.iter().zip(out.chunks_exact_mut(3)) {
+        let rgb = rgbe_to_rgb(p);
+        for c in 0..3 {
+            o[c] = if inv_scale[c] == 1.0 {
+                rgb[c]
+            } else {
+                (rgb[c] as f64 * inv_scale[c]) as f32
+            };
+        }
+    }
+}
+
+/// The scanlines of a picture stored top-first (`-Y H +X W`, the standard orientation),
+/// decoded on demand: for work that consumes rows as they arrive, such as a projection
+/// that runs while the file decodes. The pixels are those of [`decode`], row by row.
+pub struct Rows<'a> {
+    reader: ScanReader<'a>,
+    width: usize,
+    height: usize,
+    inv_scale: [f64; 3],
+    next: usize,
+    line: Vec<[u8; 4]>,
+    planar: Vec<u8>,
+}
+
+/// Start decoding `bytes` row by row. `Ok(None)` when the picture is not stored top-first
+/// (any orientation but `-Y H +X W`) or is empty: use [`decode`] for those.
+///
+/// # Errors
+///
+/// The header errors of [`decode`], and [`IoError::Truncated`] when the file is too short
+/// for its scanlines (checked before any row is decoded).
+pub fn rows(bytes: &[u8]) -> Result<Option<Rows<'_>>, IoError> {
+    let Header {
+        res,
+        inv_scale,
+        data_start,
+    } = parse_header(bytes)?;
+    check_length(&res, &bytes[data_start..])?;
+    if !(res.y_major && res.major_neg && !res.minor_neg) || res.n_scan == 0 || res.scan_len == 0 {
+        return Ok(None);
+    }
+    Ok(Some(Rows {
+        reader: ScanReader {
+            bytes,
+            pos: data_start,
+            n_scan: res.n_scan,
+        },
+        width: res.scan_len,
+        height: res.n_scan,
+        inv_scale,
+        next: 0,
+        line: Vec::new(),
+        planar: Vec::new(),
+    }))
+}
+
+impl Rows<'_> {
+    /// Pixels per row.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Decode the next `out.len() / (3·width)` rows into `out`, linear RGB f32, (rows, W, 3).
+    ///
+    /// # Errors
+    ///
+    /// [`decode`]'s scanline errors ([`IoError::Truncated`], [`IoError::Corrupt`]), naming
+    /// the scanline; [`IoError::ShapeMismatch`] when `out` is not a whole number of rows or
+    /// asks for more rows than remain (nothing is decoded then).
+    pub fn read(&mut self, out: &mut [f32]) -> Result<(), IoError> {
+        let row_len = 3 * self.width;
+        let n = (out.len() / row_len).min(self.height - self.next);
+        if out.len() != n * row_len {
+            return Err(IoError::ShapeMismatch {
+                what: format!(
+                    "Radiance HDR rows (whole rows of {row_len} values, {} of {} rows left)",
+                    self.height - self.next,
+                    self.height
+                ),
+                expected: n * row_len,
+                got: out.len(),
+            });
+        }
+        for o in out.chunks_exact_mut(row_len) {
+            self.line.clear();
+            self.reader.scanline(self.next, self.width, &mut self.line, &mut self.planar)?;
+            debug_assert_eq!(self.line.len(), self.width);
+            to_linear(&self.line, &self.inv_scale, o);
+            self.next += 1;
+        }
+        Ok(())
+    }
 }
 
 /// Encode an image as a Radiance RGBE picture, `-Y H +X W` orientation.

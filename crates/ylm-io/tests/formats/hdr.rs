@@ -527,3 +527,43 @@ fn random_bytes_never_panic() {
         let _ = hdr::decode(&g);
     }
 }
+
+#[test]
+fn rows_decode_the_pixels_of_decode_row_by_row() {
+    // RLE (width 20) and flat (width 5) scanlines, with EXPOSURE divided out
+    let mut rng = Rng::new(RNG_SEED + 7);
+    for (w, h) in [(20, 7), (5, 3)] {
+        let img = random_image(&mut rng, w, h);
+        let mut bytes = hdr::encode(&img).unwrap();
+        let at = bytes.windows(2).position(|p| p == b"\n\n").unwrap() + 1;
+        bytes.splice(at..at, b"EXPOSURE=2\n".iter().copied());
+        let want = hdr::decode(&bytes).unwrap();
+        let mut rows = hdr::rows(&bytes).unwrap().expect("top-first");
+        assert_eq!((rows.width(), rows.height()), (w, h));
+        let mut got = vec![0.0f32; w * h * 3];
+        // two rows, then one, then the rest
+        let (a, rest) = got.split_at_mut(2 * w * 3);
+        let (b, c) = rest.split_at_mut(w * 3);
+        rows.read(a).unwrap();
+        rows.read(b).unwrap();
+        rows.read(c).unwrap();
+        assert_eq!(got, want.data);
+        // nothing left: asking for one more row is an error naming the rows left
+        let e = rows.read(&mut vec![0.0; w * 3]).unwrap_err().to_string();
+        assert!(e.contains(&format!("0 of {h} rows left")), "{e}");
+    }
+    // a partial row is refused
+    let bytes = hdr::encode(&Image::new(4, 2, 3)).unwrap();
+    let e = hdr::rows(&bytes).unwrap().unwrap().read(&mut [0.0; 5]).unwrap_err();
+    assert!(matches!(e, IoError::ShapeMismatch { .. }), "{e}");
+    // any other orientation is left to decode
+    let mut f = header("", "+Y 2 +X 3");
+    f.extend(std::iter::repeat_n([10u8, 0, 0, 136], 6).flatten());
+    assert!(hdr::rows(&f).unwrap().is_none());
+    // a truncated scanline is named, as by decode
+    let img = random_image(&mut rng, 20, 3);
+    let bytes = hdr::encode(&img).unwrap();
+    let mut rows = hdr::rows(&bytes[..bytes.len() - 1]).unwrap().unwrap();
+    let e = rows.read(&mut vec![0.0; 20 * 3 * 3]).unwrap_err().to_string();
+    assert!(e.contains("scanline 2 of 3"), "{e}");
+}
