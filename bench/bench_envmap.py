@@ -10,7 +10,10 @@ Input: a lat-long RGB .hdr at each size. If ``../shared/data/envmaps`` holds a 2
 procedural sky (gradient, sun, clouds) is drawn. Files are written with OpenCV (new-style
 RLE, as real .hdr files are) or, without it, uncompressed RGBE by numpy.
 
-Timed (median of ``--repeats`` runs after one warm-up; BLAS limited by threadpoolctl):
+Timed (median of ``--repeats`` runs after one warm-up; BLAS limited by threadpoolctl). The
+projections and end-to-end runs of one size, l_max and thread count are timed in turn, one
+call of each per round (``_common.interleaved_ms``), so that a drift in the machine's
+speed moves them all alike:
 
 - **decode**: ``ylm.envmap.read`` (ylm_io's RGBE decoder, float32 (H, W, 3)), OpenCV
   ``cv2.imread(IMREAD_UNCHANGED)`` (BGR float32), and as floors the file bytes read and
@@ -23,7 +26,8 @@ Timed (median of ``--repeats`` runs after one warm-up; BLAS limited by threadpoo
   separable code below (midpoint rule at texel centres, exact row solid angles), and
   ``ducc0.sht.adjoint_synthesis_2d`` on the F1 grid (rows at θ = π(r+½)/H, the lat-long
   centres) with the row solid angles as ``ringfactor``, one call per channel.
-- **end to end**: decode + project: ylm (``read`` + ``project``), numpy (cv2 decode, BGR →
+- **end to end**: decode + project: ylm (``read`` + ``project``, and the streamed
+  ``project_file``, which projects each chunk of rows as it decodes), numpy (cv2 decode, BGR →
   RGB view, numpy projection), ducc0 (cv2 decode + ducc0).
 
 The numpy projection (the best of the variants tried; an ``einsum`` or a broadcast
@@ -54,7 +58,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import ylm
-from _common import median_ms
+from _common import interleaved_ms, median_ms
 
 try:
     import ducc0
@@ -270,15 +274,24 @@ def main():
             agree_rows.append(row)
             for th in args.threads.split(","):
                 nt = ncpu if th == "all" else int(th)
+                assert np.array_equal(ylm.envmap.project_file(path, L, threads=nt), c_ylm), "project_file differs from read + project"
+                fns = {
+                    "ylm": lambda: ylm.envmap.project(px, L, threads=nt),
+                    "np": lambda: nps(px),
+                    "read": lambda: ylm.envmap.read(path),
+                    "e_ylm": lambda: ylm.envmap.project(ylm.envmap.read(path), L, threads=nt),
+                    "e_file": lambda: ylm.envmap.project_file(path, L, threads=nt),
+                }
+                if ducc0 is not None:
+                    fns["du"] = lambda: ducc0_project(px, L, omega, nt)
+                if cv2 is not None:
+                    fns["e_np"] = lambda: nps(cv2_read_rgb(path))
+                    if ducc0 is not None:
+                        fns["e_du"] = lambda: ducc0_project(cv2_read_rgb(path), L, omega, nt)
                 with threadpool_limits(nt):
-                    t_ylm = median_ms(lambda: ylm.envmap.project(px, L, threads=nt), args.repeats)
-                    t_np = median_ms(lambda: nps(px), args.repeats)
-                    t_du = median_ms(lambda: ducc0_project(px, L, omega, nt), args.repeats) if ducc0 else None
-                    e_ylm = median_ms(lambda: ylm.envmap.project(ylm.envmap.read(path), L, threads=nt), args.repeats)
-                    e_np = median_ms(lambda: nps(cv2_read_rgb(path)), args.repeats) if cv2 else None
-                    e_du = median_ms(lambda: ducc0_project(cv2_read_rgb(path), L, omega, nt), args.repeats) if cv2 and ducc0 else None
-                proj_rows.append((size, th, L, t_ylm, t_np, t_du))
-                e2e_rows.append((size, th, L, d_ylm, e_ylm, e_np, e_du))
+                    t = interleaved_ms(fns, args.repeats)
+                proj_rows.append((size, th, L, t["ylm"], t["np"], t.get("du")))
+                e2e_rows.append((size, th, L, t["read"], t["e_ylm"], t["e_file"], t.get("e_np"), t.get("e_du")))
     if tmp is not None:
         tmp.cleanup()
 
@@ -293,11 +306,16 @@ def main():
     for size, th, L, a, b, c in proj_rows:
         print(f"| {size} | {th} | {L} | {fmt(a)} | {fmt(b)} | {fmt(c)} | {fmt(a / b)} | {fmt(a / c) if c else '—'} |")
     print("\n### End to end (decode + project)\n")
-    print("| size | threads | l_max | ylm read | ylm read+project | projection's share on top of decode | numpy (cv2 + numpy) | ducc0 (cv2 + ducc0) | ylm / numpy |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for size, th, L, d, a, b, c in e2e_rows:
-        share = (a - d) / d
-        print(f"| {size} | {th} | {L} | {fmt(d)} | {fmt(a)} | {100 * share:+.0f} % | {fmt(b)} | {fmt(c)} | {fmt(a / b) if b else '—'} |")
+    print("ylm read: decode alone (timed in turn with the others); read+project: `project(read(path))`;")
+    print("project_file: the streamed `ylm.envmap.project_file(path)`, the same bits. Shares are the time")
+    print("added on top of decoding.\n")
+    print("| size | threads | l_max | ylm read | ylm read+project | share | project_file | share | numpy (cv2 + numpy) | ducc0 (cv2 + ducc0) | project_file / numpy |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for size, th, L, d, a, f, b, c in e2e_rows:
+        print(
+            f"| {size} | {th} | {L} | {fmt(d)} | {fmt(a)} | {100 * (a - d) / d:+.0f} % | {fmt(f)} | {100 * (f - d) / d:+.0f} % "
+            f"| {fmt(b)} | {fmt(c)} | {fmt(f / b) if b else '—'} |"
+        )
     print("\n### Agreement (max |difference| / max |c_ylm|)\n")
     print("| size | l_max | numpy vs ylm | numpy × sinc(mΔφ/2) vs ylm | ducc0 vs ylm | ducc0 vs numpy |")
     print("|---|---:|---:|---:|---:|---:|")

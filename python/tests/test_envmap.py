@@ -380,3 +380,68 @@ def test_read_errors(tmp_path):
     bad.write_bytes(b"not an image at all")
     with pytest.raises(ArgumentError, match="bad.hdr"):
         ylm.envmap.read(bad)
+
+
+def write_rgbe(path, h, w, rng, res=None):
+    """A flat (uncompressed) Radiance file of random RGBE pixels, written by hand; returns
+    the pixels in file order as float32 (v = m · 2^(e − 136), exact)."""
+    mant = rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8)
+    mant[..., 0] |= 0x80  # a normalised largest channel
+    exp = rng.integers(120, 140, size=(h, w, 1), dtype=np.uint8)
+    with open(path, "wb") as f:
+        f.write(f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n{res or f'-Y {h} +X {w}'}\n".encode())
+        f.write(np.concatenate([mant, exp], axis=2).tobytes())
+    return (mant * np.exp2(exp.astype(np.float64) - 136)).astype(np.float32)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_project_file_streams_an_hdr_with_the_bits_of_read_then_project(tmp_path, rng, threads):
+    path = tmp_path / "sky.hdr"
+    px = write_rgbe(path, 40, 80, rng)  # 40 rows: chunks of 16, 16 and 8
+    np.testing.assert_array_equal(ylm.envmap.read(path), px)
+    for l_max in (0, 2, 8):
+        want = ylm.envmap.project(px, l_max, threads=threads)
+        streamed = ylm._native.envmap_project_file(str(path), l_max, True, "error", threads)
+        assert streamed is not None, "a top-first 2:1 .hdr is streamed"
+        np.testing.assert_array_equal(streamed, want)
+        np.testing.assert_array_equal(ylm.envmap.project_file(path, l_max, threads=threads), want)
+    np.testing.assert_array_equal(
+        ylm.envmap.project_file(path, 3, cs_phase=False, layout="latlong"), ylm.envmap.project(px, 3, cs_phase=False)
+    )
+
+
+def test_project_file_reads_whole_what_it_cannot_stream(tmp_path, rng):
+    # bottom-up scanlines, a square (angular) map, a PFM, a named non-lat-long layout
+    cases = []
+    up = tmp_path / "up.hdr"
+    rows = write_rgbe(up, 8, 16, rng, res="+Y 8 +X 16")
+    cases.append((up, rows[::-1], "auto"))
+    square = tmp_path / "probe.hdr"
+    cases.append((square, write_rgbe(square, 16, 16, rng), "auto"))
+    pfm = tmp_path / "map.pfm"
+    px = rng.uniform(0, 4, size=(8, 16, 3)).astype(np.float32)
+    write_pfm(pfm, px)
+    cases.append((pfm, px, "auto"))
+    hcross = tmp_path / "cross.hdr"
+    cases.append((hcross, write_rgbe(hcross, 12, 16, rng), "hcross"))
+    for path, pixels, layout in cases:
+        if layout == "auto":
+            assert ylm._native.envmap_project_file(str(path), 2, True, "error", None) is None, str(path)
+        np.testing.assert_array_equal(
+            ylm.envmap.project_file(path, 2, layout=layout), ylm.envmap.project(pixels, 2, layout=layout), err_msg=str(path)
+        )
+
+
+def test_project_file_errors(tmp_path, rng):
+    with pytest.raises(FileNotFoundError):
+        ylm.envmap.project_file(tmp_path / "missing.hdr", 2)
+    path = tmp_path / "cut.hdr"
+    write_rgbe(path, 32, 64, rng)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 100])  # the last scanline ends early
+    with pytest.raises(ArgumentError, match=r"cut\.hdr.*scanline 31 of 32"):
+        ylm.envmap.project_file(path, 2, threads=2)
+    with pytest.raises(ArgumentError, match="nan"):
+        ylm.envmap.project_file(path, 2, nan="drop")
+    with pytest.raises(LMaxError):
+        ylm.envmap.project_file(path, -1)

@@ -32,7 +32,8 @@ ylm.prt
 ylm.envmap
     Environment maps: :func:`ylm.envmap.read` (.hdr, .exr, .pfm, .png), texel directions
     and exact solid angles (:func:`ylm.envmap.texels`) and the pixel-exact projection
-    :func:`ylm.envmap.project`.
+    :func:`ylm.envmap.project`; :func:`ylm.envmap.project_file` projects a file, a
+    lat-long .hdr while it decodes.
 ylm.plot
     The lecture's pictures (matplotlib, imported on use).
 ylm.errors

@@ -294,6 +294,13 @@ ENVMAP_PIXEL_EXACT_L_MAX: int
 
 def envmap_layouts() -> list[str]: ...
 def envmap_read(path: Any) -> np.ndarray: ...
+def envmap_project_file(
+    path: Any,
+    l_max: int,
+    cs_phase: bool,
+    nan: str,
+    threads: Optional[int] = None,
+) -> Optional[np.ndarray]: ...
 def envmap_project(
     pixels: Any,
     l_max: int,

@@ -32,7 +32,7 @@ import numpy as np
 from . import _native
 from .errors import ArgumentError, DTypeError, LMaxError, ShapeError
 
-__all__ = ["read", "project", "texels", "LAYOUTS", "PIXEL_EXACT_L_MAX"]
+__all__ = ["read", "project", "project_file", "texels", "LAYOUTS", "PIXEL_EXACT_L_MAX"]
 
 #: Layout names accepted by ``layout=`` (besides ``"auto"``).
 LAYOUTS: tuple[str, ...] = tuple(_native.envmap_layouts())
@@ -137,6 +137,51 @@ def project(
     arr = np.ascontiguousarray(arr)
     c = _native.envmap_project(arr, l, layout, bool(cs_phase), nan, threads)
     return c[:, 0] if flat else c
+
+
+def project_file(
+    path: Union[str, "os.PathLike[str]"],
+    l_max: int,
+    *,
+    layout: str = "auto",
+    cs_phase: bool = True,
+    nan: str = "error",
+    threads: Optional[int] = None,
+) -> np.ndarray:
+    """Read an environment map file and project it: ``project(read(path), l_max, ...)``,
+    the same coefficients bit for bit, faster where the file allows.
+
+    A Radiance ``.hdr`` lat-long map (2:1) stored top-first (``-Y H +X W``, how every
+    common tool writes it) with ``l_max <= PIXEL_EXACT_L_MAX`` is projected while it
+    decodes: each chunk of 16 rows as soon as it is decoded, while it is still in cache,
+    and with more than one thread by the other threads while the next chunk decodes. Any
+    other file, layout or ``l_max`` is read whole and projected.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Any file :func:`read` reads.
+    l_max, layout, cs_phase, nan, threads
+        As for :func:`project`.
+
+    Returns
+    -------
+    coeffs : ndarray, shape (n, C) float64
+
+    Raises
+    ------
+    The errors of :func:`read` (the message names the file) and of :func:`project`.
+    """
+    if not isinstance(layout, str):
+        raise ArgumentError(f"layout: expected a name, got {layout!r}")
+    if not isinstance(nan, str):
+        raise ArgumentError(f"nan: expected 'error' or 'zero', got {nan!r}")
+    l = _check_l_max(l_max)
+    if layout in ("auto", "latlong"):
+        c = _native.envmap_project_file(os.fspath(path), l, bool(cs_phase), nan, threads)
+        if c is not None:
+            return c
+    return project(read(path), l, layout=layout, cs_phase=cs_phase, nan=nan, threads=threads)
 
 
 def texels(layout: str, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:

@@ -265,7 +265,7 @@ impl IoError {
     }
 
     /// Wrap `self` in [`IoError::InFile`] unless it already names a path.
-    pub(crate) fn in_file(self, path: &std::path::Path) -> IoError {
+    pub fn in_file(self, path: &std::path::Path) -> IoError {
         match self {
             e @ (IoError::File { .. } | IoError::InFile { .. }) => e,
             e => IoError::InFile {

@@ -155,8 +155,12 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<(), IoError>
     Ok(())
 }
 
-/// `std::fs::read` with the path in the error.
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
+/// `std::fs::read` with the path in the error ([`IoError::File`]).
+///
+/// # Errors
+///
+/// [`IoError::File`] when the file cannot be read.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
     std::fs::read(path).map_err(|source| IoError::File {
         action: "read",
         path: path.to_path_buf(),

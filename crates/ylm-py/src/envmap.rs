@@ -21,6 +21,7 @@ use ylm_core::Threads;
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap_read, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_project, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_project_file, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_texels, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_layouts, m)?)?;
     m.add("ENVMAP_PIXEL_EXACT_L_MAX", latlong::PIXEL_EXACT_L_MAX)?;
@@ -99,6 +100,66 @@ fn envmap_project<'py>(
         compute(py, || ylm_core::envmap::project(s, w, h, c, layout, l_max, cs_phase, nan, t))?
     };
     Ok(PyArray1::from_vec(py, out).reshape([n, c])?)
+}
+
+/// Why a streamed projection of a file stopped: the file, or the projection.
+enum FileFailed {
+    Io(ylm_io::IoError),
+    Core(ylm_core::CoreError),
+}
+
+impl From<ylm_core::CoreError> for FileFailed {
+    fn from(e: ylm_core::CoreError) -> Self {
+        FileFailed::Core(e)
+    }
+}
+
+/// Project a lat-long Radiance .hdr file while it decodes: `ylm_io::hdr::rows` feeds
+/// [`latlong::project_latlong_stream`] chunk by chunk (the pool projects one chunk while the
+/// calling thread decodes the next). (n, 3) float64, the bits of reading then projecting;
+/// `None` when the file is not a .hdr stored top-first with a 2:1 size, or `l_max` is above
+/// the pixel-exact range: the caller then reads and projects.
+#[pyfunction]
+#[pyo3(signature = (path, l_max, cs_phase, nan, threads=None))]
+fn envmap_project_file<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    l_max: i64,
+    cs_phase: bool,
+    nan: &str,
+    threads: Option<usize>,
+) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+    let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
+    let nan = match nan {
+        "error" => NanPolicy::Error,
+        "zero" => NanPolicy::Zero,
+        _ => return Err(raise(py, "ArgumentError", format!("nan: expected 'error' or 'zero', got {nan:?}"))),
+    };
+    if l_max > latlong::PIXEL_EXACT_L_MAX {
+        return Ok(None);
+    }
+    let t = Threads::from_option(threads);
+    let out = py.detach(|| -> Result<Option<Vec<f64>>, FileFailed> {
+        let bytes = ylm_io::read_file(&path).map_err(FileFailed::Io)?;
+        if !bytes.starts_with(b"#?") {
+            return Ok(None);
+        }
+        let in_file = |e: ylm_io::IoError| FileFailed::Io(e.in_file(&path));
+        let Some(mut rows) = ylm_io::hdr::rows(&bytes).map_err(in_file)? else {
+            return Ok(None);
+        };
+        if !matches!(Layout::detect(rows.width(), rows.height()), Ok(Layout::LatLong)) {
+            return Ok(None);
+        }
+        let plan = latlong::LatLongPlan::new(rows.width(), rows.height(), 3, l_max, cs_phase, nan)?;
+        latlong::project_latlong_stream(&plan, t, |_, buf| rows.read(buf).map_err(in_file)).map(Some)
+    });
+    match out {
+        Ok(Some(c)) => Ok(Some(PyArray1::from_vec(py, c).reshape([(l_max + 1) * (l_max + 1), 3])?)),
+        Ok(None) => Ok(None),
+        Err(FileFailed::Io(e)) => Err(io_to_py(py, e)),
+        Err(FileFailed::Core(e)) => Err(crate::errors::to_py(py, e)),
+    }
 }
 
 fn dtype_of(a: &Bound<'_, PyAny>) -> String {
