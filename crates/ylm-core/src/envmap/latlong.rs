@@ -383,14 +383,15 @@ mod avx2 {
         }
     }
 
-    /// [`super::fold_planes`] without `zero_bad`, for whole groups only.
+    /// [`super::fold_planes`] without `zero_bad`, for whole groups only, prefetching `next`
+    /// (the next row, or empty).
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA ([`available`]); `4·groups.end <= width/4`, `row`
     /// holds at least `width·C` values and every `out[kind]` at least `(groups.end − base)·C`
     /// (checked).
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn fold<const C: usize>(row: &[f32], width: usize, groups: std::ops::Range<usize>, base: usize, out: &mut [Vec<[f64; 4]>; 4]) {
+    pub unsafe fn fold<const C: usize>(row: &[f32], next: &[f32], width: usize, groups: std::ops::Range<usize>, base: usize, out: &mut [Vec<[f64; 4]>; 4]) {
         let half = width / 2;
         assert!(base <= groups.start && 4 * groups.end <= width / 4 && row.len() >= width * C && out.iter().all(|o| o.len() >= (groups.end - base) * C));
         let [ep, em, op, om] = out;
@@ -402,6 +403,14 @@ mod avx2 {
             // so they lie inside the row's width·C values; the stores write out[..][i·C + ch]
             // with i < groups.end − base (asserted above).
             unsafe {
+                // the next row's share of this group, C cache lines of its W·C values: two of
+                // the four runs read memory downwards, which the hardware prefetcher follows
+                // less well (measured: 7–15 % faster, bench/RESULTS.md)
+                if next.len() >= (j + 16) * C {
+                    for k in 0..C {
+                        _mm_prefetch::<_MM_HINT_T0>(next.as_ptr().add(j * 4 * C + 16 * k) as *const i8);
+                    }
+                }
                 let p0 = planes::<C, false>(p.add(j * C));
                 let p1 = planes::<C, true>(p.add((half - 4 - j) * C));
                 let p2 = planes::<C, false>(p.add((half + j) * C));
@@ -492,7 +501,7 @@ mod avx2 {
     pub fn available() -> bool {
         false
     }
-    pub unsafe fn fold<const C: usize>(_: &[f32], _: usize, _: std::ops::Range<usize>, _: usize, _: &mut [Vec<[f64; 4]>; 4]) {
+    pub unsafe fn fold<const C: usize>(_: &[f32], _: &[f32], _: usize, _: std::ops::Range<usize>, _: usize, _: &mut [Vec<[f64; 4]>; 4]) {
         unreachable!()
     }
     pub unsafe fn block_sums_dyn(_: usize, _: usize, _: &[[f64; 4]], _: &[f64], _: &mut [[f64; 4]]) {
@@ -698,13 +707,16 @@ impl<T: Pixel> Chunk<'_, T> {
                         // (a match, not a closure: everything stays inlined in the SIMD entry point)
                         if fast_end > g0 {
                             let row32 = T::as_f32(row).unwrap_or(&[]);
+                            // the next row of the chunk, to prefetch (none after the chunk's last)
+                            let i = r - rows.start;
+                            let next32 = T::as_f32(pixels.get((i + 1) * width * c..(i + 2) * width * c).unwrap_or(&[])).unwrap_or(&[]);
                             // SAFETY: AVX2 and FMA checked (`simd`); 4·fast_end <= W/4, the row
                             // holds W·C values and every fold buffer per_pass·C vectors
                             unsafe {
                                 match c {
-                                    2 => avx2::fold::<2>(row32, width, g0..fast_end, g0, &mut folds),
-                                    3 => avx2::fold::<3>(row32, width, g0..fast_end, g0, &mut folds),
-                                    _ => avx2::fold::<4>(row32, width, g0..fast_end, g0, &mut folds),
+                                    2 => avx2::fold::<2>(row32, next32, width, g0..fast_end, g0, &mut folds),
+                                    3 => avx2::fold::<3>(row32, next32, width, g0..fast_end, g0, &mut folds),
+                                    _ => avx2::fold::<4>(row32, next32, width, g0..fast_end, g0, &mut folds),
                                 }
                             }
                         }
@@ -1120,9 +1132,9 @@ mod tests {
             // SAFETY: AVX2 checked above; 4·groups <= W/4, the row holds W·C values
             unsafe {
                 match c {
-                    2 => avx2::fold::<2>(&row, width, 1..groups, 1, &mut fast),
-                    3 => avx2::fold::<3>(&row, width, 1..groups, 1, &mut fast),
-                    _ => avx2::fold::<4>(&row, width, 1..groups, 1, &mut fast),
+                    2 => avx2::fold::<2>(&row, &row, width, 1..groups, 1, &mut fast),
+                    3 => avx2::fold::<3>(&row, &row, width, 1..groups, 1, &mut fast),
+                    _ => avx2::fold::<4>(&row, &row, width, 1..groups, 1, &mut fast),
                 }
             }
             match c {
