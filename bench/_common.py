@@ -34,17 +34,19 @@ def median_us(f, repeats, inner=1):
     return 1e6 * median_seconds(f, repeats, inner)
 
 
-def interleaved_ms(fns, repeats):
-    """Median milliseconds of each function of the dict ``fns``, timed in turn: one untimed
-    warm-up call each, then ``repeats`` rounds in which every function runs once. On a
-    shared machine whose speed drifts (other tenants, stolen CPU time), ratios of
-    interleaved medians are far steadier than ratios of medians taken one after another."""
+def interleaved_ms(fns, repeats, inner=1):
+    """Median milliseconds of one call of each function of the dict ``fns``, timed in turn:
+    one untimed warm-up call each, then ``repeats`` rounds in which every function runs
+    ``inner`` times. On a shared machine whose speed drifts (other tenants, stolen CPU
+    time), ratios of interleaved medians are far steadier than ratios of medians taken one
+    after another."""
     for f in fns.values():
         f()
     ts = {k: [] for k in fns}
     for _ in range(repeats):
         for k, f in fns.items():
             t0 = time.perf_counter()
-            f()
-            ts[k].append(time.perf_counter() - t0)
+            for _ in range(inner):
+                f()
+            ts[k].append((time.perf_counter() - t0) / inner)
     return {k: 1e3 * float(np.median(v)) for k, v in ts.items()}

@@ -9,6 +9,8 @@ default 1e-10 (it skips terms below that, as ylm skips m > L sin θ + max(100, L
 Grids: Gauss–Legendre (l_max+1 rings × 2·l_max+2) and Driscoll–Healy equiangular
 (2·l_max+2 rings × 2·l_max+2). One real channel. ylm's plan is built once outside the
 timing (as SHTns' is); ducc0 has no plan object, so its calls include its own setup.
+The libraries are timed in turn, one call (or, below l_max 512, a few) of each per round,
+so that a drift in the machine's speed moves them all alike (``_common.interleaved_ms``).
 """
 
 import argparse
@@ -18,7 +20,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import ylm
-from _common import median_ms
+from _common import interleaved_ms
 
 try:
     import ducc0
@@ -63,28 +65,32 @@ def main():
                 ("DH", ylm.grid.equiangular(2 * L + 2, 2 * L + 2, "dh"), "DH"),
             ):
                 reps = args.repeats if L <= 1024 else max(2, args.repeats // 2)
+                inner = max(1, 64 // max(1, (L // 64) ** 2)) if L < 512 else 1
                 plan = ylm.ShtPlan(grid, L)
                 f = plan.synthesis(c, threads=nt)
-                ys = median_ms(lambda: plan.synthesis(c, threads=nt), reps)
-                ya = median_ms(lambda: plan.analysis(f, threads=nt), reps)
-                ds = da = float("nan")
+                fns = {"ys": lambda: plan.synthesis(c, threads=nt), "ya": lambda: plan.analysis(f, threads=nt)}
                 if ducc0 is not None:
                     alm = real_to_complex(c, L)[None, :]
                     nth, nph = grid.shape
-                    ds = median_ms(lambda: ducc0.sht.synthesis_2d(alm=alm, lmax=L, spin=0, geometry=dgeom, ntheta=nth, nphi=nph, nthreads=nt), reps)
-                    da = median_ms(lambda: ducc0.sht.analysis_2d(map=f[None], lmax=L, spin=0, geometry=dgeom, nthreads=nt), reps)
-                sh = "—"
-                best_a, best_s = da, ds
-                if shtns is not None and gname == "GL":
-                    # SHTns takes its OpenMP thread count when the grid is set
-                    with threadpool_limits(limits=nt, user_api="openmp"):
+                    fns["ds"] = lambda: ducc0.sht.synthesis_2d(alm=alm, lmax=L, spin=0, geometry=dgeom, ntheta=nth, nphi=nph, nthreads=nt)
+                    fns["da"] = lambda: ducc0.sht.analysis_2d(map=f[None], lmax=L, spin=0, geometry=dgeom, nthreads=nt)
+                # SHTns takes its OpenMP thread count when the grid is set
+                with threadpool_limits(limits=nt, user_api="openmp"):
+                    if shtns is not None and gname == "GL":
                         sht = shtns.sht(L, L, 1, shtns.sht_orthonormal | shtns.SHT_NO_CS_PHASE)
                         sht.set_grid(L + 1, 2 * L + 2, shtns.sht_gauss | shtns.SHT_PHI_CONTIGUOUS, 1e-10)
                         ylm_c = sht.spec_array()
                         ylm_c[:] = rng.standard_normal(ylm_c.shape)
                         m = np.zeros((L + 1, 2 * L + 2))
-                        ss = median_ms(lambda: sht.SH_to_spat(ylm_c, m), reps)
-                        sa = median_ms(lambda: sht.spat_to_SH(m, ylm_c), reps)
+                        fns["ss"] = lambda: sht.SH_to_spat(ylm_c, m)
+                        fns["sa"] = lambda: sht.spat_to_SH(m, ylm_c)
+                    t = interleaved_ms(fns, reps, inner)
+                ys, ya = t["ys"], t["ya"]
+                ds, da = t.get("ds", float("nan")), t.get("da", float("nan"))
+                sh = "—"
+                best_a, best_s = da, ds
+                if "ss" in t:
+                    sa, ss = t["sa"], t["ss"]
                     sh = f"{sa:.2f} / {ss:.2f}"
                     best_a, best_s = min(best_a, sa), min(best_s, ss)
                 print(f"| {gname} | {th} | {L} | {ya:.2f} | {da:.2f} | {ys:.2f} | {ds:.2f} | {sh} | {ya / best_a:.2f} | {ys / best_s:.2f} |", flush=True)
