@@ -70,6 +70,13 @@ def _check_l_max(l_max: Any) -> int:
     return int(_native.check_l_max(int(l_max)))
 
 
+def _check_names(layout: Any, nan: Any) -> None:
+    if not isinstance(layout, str):
+        raise ArgumentError(f"layout: expected a name, got {layout!r}")
+    if not isinstance(nan, str):
+        raise ArgumentError(f"nan: expected 'error' or 'zero', got {nan!r}")
+
+
 def project(
     pixels: Any,
     l_max: int,
@@ -129,10 +136,7 @@ def project(
         raise ShapeError(f"pixels: expected shape (H, W, C) or (H, W), got {np.shape(pixels)}")
     if 0 in arr.shape:
         raise ShapeError(f"pixels: expected a non-empty image, got shape {np.shape(pixels)}")
-    if not isinstance(layout, str):
-        raise ArgumentError(f"layout: expected a name, got {layout!r}")
-    if not isinstance(nan, str):
-        raise ArgumentError(f"nan: expected 'error' or 'zero', got {nan!r}")
+    _check_names(layout, nan)
     l = _check_l_max(l_max)
     arr = np.ascontiguousarray(arr)
     c = _native.envmap_project(arr, l, layout, bool(cs_phase), nan, threads)
@@ -172,10 +176,7 @@ def project_file(
     ------
     The errors of :func:`read` (the message names the file) and of :func:`project`.
     """
-    if not isinstance(layout, str):
-        raise ArgumentError(f"layout: expected a name, got {layout!r}")
-    if not isinstance(nan, str):
-        raise ArgumentError(f"nan: expected 'error' or 'zero', got {nan!r}")
+    _check_names(layout, nan)
     l = _check_l_max(l_max)
     if layout in ("auto", "latlong"):
         c = _native.envmap_project_file(os.fspath(path), l, bool(cs_phase), nan, threads)

@@ -39,6 +39,15 @@ fn layout_of(py: Python<'_>, name: &str) -> PyResult<Option<Layout>> {
     })
 }
 
+/// `name` as a NaN policy (`"error"` or `"zero"`).
+fn nan_of(py: Python<'_>, name: &str) -> PyResult<NanPolicy> {
+    match name {
+        "error" => Ok(NanPolicy::Error),
+        "zero" => Ok(NanPolicy::Zero),
+        _ => Err(raise(py, "ArgumentError", format!("nan: expected 'error' or 'zero', got {name:?}"))),
+    }
+}
+
 /// The names `layout=` accepts besides `"auto"`, in the order of the docs.
 #[pyfunction]
 fn envmap_layouts() -> Vec<&'static str> {
@@ -68,11 +77,7 @@ fn envmap_project<'py>(
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
-    let nan = match nan {
-        "error" => NanPolicy::Error,
-        "zero" => NanPolicy::Zero,
-        _ => return Err(raise(py, "ArgumentError", format!("nan: expected 'error' or 'zero', got {nan:?}"))),
-    };
+    let nan = nan_of(py, nan)?;
     let layout = layout_of(py, layout)?;
     let shape = pixels.cast::<numpy::PyUntypedArray>().map(|a| a.shape().to_vec()).unwrap_or_default();
     if shape.len() != 3 {
@@ -130,11 +135,7 @@ fn envmap_project_file<'py>(
     threads: Option<usize>,
 ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
     let l_max = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
-    let nan = match nan {
-        "error" => NanPolicy::Error,
-        "zero" => NanPolicy::Zero,
-        _ => return Err(raise(py, "ArgumentError", format!("nan: expected 'error' or 'zero', got {nan:?}"))),
-    };
+    let nan = nan_of(py, nan)?;
     if l_max > latlong::PIXEL_EXACT_L_MAX {
         return Ok(None);
     }

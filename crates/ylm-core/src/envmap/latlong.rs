@@ -688,7 +688,11 @@ impl<T: Pixel> Chunk<'_, T> {
         let mut acc = vec![[0.0f64; 4]; if planes { n_sums * c } else { 0 }];
         for (ri, r) in rows.clone().enumerate() {
             if planes {
-                let row = &pixels[(r - rows.start) * width * c..(r - rows.start + 1) * width * c];
+                let i = r - rows.start;
+                let row = &pixels[i * width * c..(i + 1) * width * c];
+                // the AVX2 fold reads f32 rows, and prefetches the chunk's next row (none
+                // after the chunk's last)
+                let (row32, next32) = (T::as_f32(row), T::as_f32(pixels.get((i + 1) * width * c..(i + 2) * width * c).unwrap_or(&[])).unwrap_or(&[]));
                 // A_0 = Σ e⁺ (the first sum of the first block, table entries 1) is finite
                 // iff every value of the row is (f32 or f64 values summed in f64 cannot
                 // overflow, and a NaN or ±∞ propagates through the folds and the sum), so
@@ -700,16 +704,13 @@ impl<T: Pixel> Chunk<'_, T> {
                     while g0 < groups {
                         let g1 = (g0 + per_pass).min(groups);
                         // whole groups by the AVX2 fold where it applies, the rest portable
-                        let fast_end = match (T::as_f32(row), zero_bad) {
+                        let fast_end = match (row32, zero_bad) {
                             (Some(_), false) if simd => g1.min(whole),
                             _ => g0,
                         };
                         // (a match, not a closure: everything stays inlined in the SIMD entry point)
                         if fast_end > g0 {
-                            let row32 = T::as_f32(row).unwrap_or(&[]);
-                            // the next row of the chunk, to prefetch (none after the chunk's last)
-                            let i = r - rows.start;
-                            let next32 = T::as_f32(pixels.get((i + 1) * width * c..(i + 2) * width * c).unwrap_or(&[])).unwrap_or(&[]);
+                            let row32 = row32.unwrap_or(&[]);
                             // SAFETY: AVX2 and FMA checked (`simd`); 4·fast_end <= W/4, the row
                             // holds W·C values and every fold buffer per_pass·C vectors
                             unsafe {
