@@ -37,8 +37,9 @@
 //!   vectors in L1. Other rows (one channel, more than four, or $4 \nmid W$) go
 //!   channel-major: the row to f64 per channel, then fold and dot products. Both sum in a
 //!   fixed order and agree to rounding.
-//! - Rows are processed in fixed chunks of [`ROWS_PER_CHUNK`]; each chunk's partial sums are
-//!   added in chunk order, so results do not depend on the thread count. Nothing of the size
+//! - Rows are processed in fixed chunks of [`ROWS_PER_CHUNK`]. A chunk keeps each row's
+//!   $A_m, B_m$ and combines them with $\Lambda_{lm}$ once, as dot products over its rows;
+//!   the chunks' partial sums are added in chunk order, so results do not depend on the thread count. Nothing of the size
 //!   of the image is allocated: peak memory is the image itself plus O(L·W + L²·C) per thread.
 
 use crate::error::{CoreError, Result};
@@ -384,7 +385,7 @@ mod avx2 {
     }
 
     /// [`super::fold_planes`] without `zero_bad`, for whole groups only, prefetching `next`
-    /// (the next row, or empty).
+    /// (a later row, or empty) into L2.
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA ([`available`]); `4·groups.end <= width/4`, `row`
@@ -403,12 +404,15 @@ mod avx2 {
             // so they lie inside the row's width·C values; the stores write out[..][i·C + ch]
             // with i < groups.end − base (asserted above).
             unsafe {
-                // the next row's share of this group, C cache lines of its W·C values: two of
-                // the four runs read memory downwards, which the hardware prefetcher follows
-                // less well (measured: 7–15 % faster, bench/RESULTS.md)
+                // the share of this group in `next` (a row PREFETCH_ROWS ahead), C cache
+                // lines of its W·C values, into L2: two of the four runs read memory
+                // downwards, which the hardware prefetcher follows less well (measured 7–15 %
+                // faster than none; into L2 two rows ahead 15–25 % faster than into L1 one
+                // row ahead, where the φ tables evict the row before it is read;
+                // bench/RESULTS.md)
                 if next.len() >= (j + 16) * C {
                     for k in 0..C {
-                        _mm_prefetch::<_MM_HINT_T0>(next.as_ptr().add(j * 4 * C + 16 * k) as *const i8);
+                        _mm_prefetch::<_MM_HINT_T1>(next.as_ptr().add(j * 4 * C + 16 * k) as *const i8);
                     }
                 }
                 let p0 = planes::<C, false>(p.add(j * C));
@@ -625,7 +629,12 @@ struct Chunk<'a, T: Pixel> {
     phi: &'a PhiTables,
     /// GL nodes / weights on [−1, 1] for one row
     gl: &'a (Vec<f64>, Vec<f64>),
+    /// the rows after the chunk's (up to [`PREFETCH_ROWS`], possibly none), only prefetched
+    ahead: &'a [T],
 }
+
+/// How many rows ahead the AVX2 fold prefetches (into L2; see [`avx2::fold`]).
+const PREFETCH_ROWS: usize = 2;
 
 impl<T: Pixel> pulp::WithSimd for Chunk<'_, T> {
     type Output = Result<Vec<f64>>;
@@ -638,7 +647,7 @@ impl<T: Pixel> pulp::WithSimd for Chunk<'_, T> {
 impl<T: Pixel> Chunk<'_, T> {
     #[inline(always)]
     fn run(self) -> Result<Vec<f64>> {
-        let Chunk { pixels, width, height, channels: c, l_max, cs_phase, nan, rows, phi, gl } = self;
+        let Chunk { pixels, width, height, channels: c, l_max, cs_phase, nan, rows, phi, gl, ahead } = self;
         let n = (l_max + 1) * (l_max + 1);
         let nl = l_max + 1;
         let dtheta = std::f64::consts::PI / height as f64;
@@ -669,6 +678,8 @@ impl<T: Pixel> Chunk<'_, T> {
         let mut fold = vec![0.0; if planes { 0 } else { 4 * len }];
         let mut a_m = vec![0.0; nl * c];
         let mut b_m = vec![0.0; nl * c];
+        // every row's A_m, B_m: [(m·C + ch)·n_rows + r]
+        let (mut a_rows, mut b_rows) = (vec![0.0; nl * c * n_rows], vec![0.0; nl * c * n_rows]);
         // the combine's factor per m: (−1)^m √2 Δφ sinc(mΔφ/2) (no √2 for m = 0)
         let factor: Vec<f64> = (0..=l_max)
             .map(|m| {
@@ -690,9 +701,14 @@ impl<T: Pixel> Chunk<'_, T> {
             if planes {
                 let i = r - rows.start;
                 let row = &pixels[i * width * c..(i + 1) * width * c];
-                // the AVX2 fold reads f32 rows, and prefetches the chunk's next row (none
-                // after the chunk's last)
-                let (row32, next32) = (T::as_f32(row), T::as_f32(pixels.get((i + 1) * width * c..(i + 2) * width * c).unwrap_or(&[])).unwrap_or(&[]));
+                // the AVX2 fold reads f32 rows, and prefetches the row PREFETCH_ROWS ahead
+                // (from `ahead` past the chunk's last row; none past the image's)
+                let k = i + PREFETCH_ROWS;
+                let next = match pixels.get(k * width * c..(k + 1) * width * c) {
+                    Some(next) => next,
+                    None => ahead.get((k - rows.len()) * width * c..(k - rows.len() + 1) * width * c).unwrap_or(&[]),
+                };
+                let (row32, next32) = (T::as_f32(row), T::as_f32(next).unwrap_or(&[]));
                 // A_0 = Σ e⁺ (the first sum of the first block, table entries 1) is finite
                 // iff every value of the row is (f32 or f64 values summed in f64 cannot
                 // overflow, and a NaN or ±∞ propagates through the folds and the sum), so
@@ -765,26 +781,34 @@ impl<T: Pixel> Chunk<'_, T> {
             } else {
                 Self::phi_sums(pixels, r, width, c, l_max, nan, phi, &rows, &mut vals, &mut fold, &mut a_m, &mut b_m)?;
             }
-            // combine: c_{l,±m} += (−1)^m √2 Λ_lm Δφ sinc_m {A_m, B_m}
-            let lam = &lambda[ri * tri..(ri + 1) * tri];
-            let mut col_start = 0;
-            for m in 0..=l_max {
-                let f = factor[m];
-                for l in m..=l_max {
-                    let w = f * lam[col_start + l - m];
-                    let ip = (l * (l + 1) + m) * c;
-                    for ch in 0..c {
-                        out[ip + ch] += w * a_m[m * c + ch];
-                    }
+            // the row's sums, kept for the chunk's combine
+            for (k, (a, b)) in a_m.iter().zip(&b_m).enumerate() {
+                (a_rows[k * n_rows + ri], b_rows[k * n_rows + ri]) = (*a, *b);
+            }
+        }
+        // combine, once per chunk: c_{l,±m} = (−1)^m √2 Δφ sinc_m Σ_r Λ_lm(r) {A_m(r), B_m(r)},
+        // dot products over the chunk's rows
+        let mut lam_t = vec![0.0; tri * n_rows];
+        for ri in 0..n_rows {
+            for k in 0..tri {
+                lam_t[k * n_rows + ri] = lambda[ri * tri + k];
+            }
+        }
+        let mut col_start = 0;
+        for m in 0..=l_max {
+            let f = factor[m];
+            for l in m..=l_max {
+                let lam = &lam_t[(col_start + l - m) * n_rows..][..n_rows];
+                let ip = (l * (l + 1) + m) * c;
+                for ch in 0..c {
+                    let k = (m * c + ch) * n_rows;
+                    out[ip + ch] = f * dot(lam, &a_rows[k..k + n_rows]);
                     if m > 0 {
-                        let im = (l * (l + 1) - m) * c;
-                        for ch in 0..c {
-                            out[im + ch] += w * b_m[m * c + ch];
-                        }
+                        out[(l * (l + 1) - m) * c + ch] = f * dot(lam, &b_rows[k..k + n_rows]);
                     }
                 }
-                col_start += nl - m;
             }
+            col_start += nl - m;
         }
         Ok(out)
     }
@@ -941,6 +965,12 @@ impl LatLongPlan {
     /// [`CoreError::ShapeMismatch`] for a wrong pixel count; [`CoreError::NonFinite`] naming
     /// the first bad pixel (row-major index in the image) under [`NanPolicy::Error`].
     pub fn project_chunk<T: Pixel>(&self, k: usize, pixels: &[T]) -> Result<Vec<f64>> {
+        self.project_chunk_ahead(k, pixels, &[])
+    }
+
+    /// [`Self::project_chunk`], prefetching from `ahead` (the rows that follow the chunk,
+    /// any number) while the last rows are projected. Same result.
+    fn project_chunk_ahead<T: Pixel>(&self, k: usize, pixels: &[T], ahead: &[T]) -> Result<Vec<f64>> {
         let rows = self.chunk_rows(k);
         if pixels.len() != rows.len() * self.row_len() || rows.is_empty() {
             return Err(CoreError::ShapeMismatch {
@@ -950,7 +980,8 @@ impl LatLongPlan {
             });
         }
         let LatLongPlan { width, height, channels, l_max, cs_phase, nan, .. } = *self;
-        dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &self.phi, gl: &self.gl })
+        let ahead = &ahead[..ahead.len().min(PREFETCH_ROWS * self.row_len())];
+        dispatch(Chunk { pixels, width, height, channels, l_max, cs_phase, nan, rows, phi: &self.phi, gl: &self.gl, ahead })
     }
 
     /// The coefficients (n, C): the chunks' partial sums added in chunk order, the first
@@ -1068,7 +1099,8 @@ pub fn project_latlong<T: Pixel>(
     let row_len = plan.row_len();
     let job = |k: usize| {
         let rows = plan.chunk_rows(k);
-        plan.project_chunk(k, &pixels[rows.start * row_len..rows.end * row_len])
+        let (chunk, ahead) = pixels[rows.start * row_len..].split_at((rows.end - rows.start) * row_len);
+        plan.project_chunk_ahead(k, chunk, ahead)
     };
     let n_chunks = plan.n_chunks();
     let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || n_chunks == 1 {
