@@ -1,5 +1,7 @@
 //! Timing of the pixel-exact lat-long projection (development aid; the side-by-side
 //! benchmark is bench/bench_envmap.py). `cargo run --release -p ylm-core --example latlong_timing [W H]`
+//! with env `LS` (l_max list, default 0,2,8), `THREADS` (default 1) and `SLEEP_MS` (a pause
+//! before each timed call, default 0: shows what an idle machine's wake-up costs).
 use std::time::Instant;
 use ylm_core::envmap::{latlong::project_latlong, NanPolicy};
 use ylm_core::parallel::Threads;
@@ -31,9 +33,11 @@ fn main() {
     for l_max in ls {
         let mut times = Vec::new();
         let mut first = 0.0;
+        let pause = std::time::Duration::from_millis(std::env::var("SLEEP_MS").ok().and_then(|t| t.parse().ok()).unwrap_or(0));
         for _ in 0..9 {
+            std::thread::sleep(pause);
             let t = Instant::now();
-            let out = project_latlong(&px, w, h, c, l_max, true, NanPolicy::Error, Threads::Count(1)).unwrap();
+            let out = project_latlong(&px, w, h, c, l_max, true, NanPolicy::Error, Threads::Count(std::env::var("THREADS").ok().and_then(|t| t.parse().ok()).unwrap_or(1))).unwrap();
             times.push(t.elapsed().as_secs_f64() * 1e3);
             first = out[0];
         }

@@ -112,3 +112,57 @@ pub(crate) fn for_each_chunk2<T: Send, U: Send, F>(
 pub fn install<R: Send>(threads: Threads, f: impl FnOnce() -> R + Send) -> R {
     pool(threads.resolve()).install(f)
 }
+
+/// `f(k)` for every k in `0..n`, each exactly once, on `threads` threads of which the calling
+/// thread is one: it starts on the items at once, while `threads − 1` helpers from the pool
+/// take items as they wake (items handed out in order by one atomic counter). The results
+/// come back in item order, so a caller that combines them in that order gets the same bits
+/// for any thread count. On a machine whose idle CPUs take milliseconds to wake (a VM's
+/// halted vCPUs), a short job no longer waits for a pool thread before it starts, as
+/// [`install`] does.
+pub fn map_indexed<R: Send>(n: usize, threads: Threads, f: impl Fn(usize) -> R + Sync) -> Vec<R> {
+    let nt = threads.resolve().min(n);
+    if nt <= 1 {
+        return (0..n).map(f).collect();
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let work = || loop {
+        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if k >= n {
+            break;
+        }
+        let r = f(k);
+        *slots[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+    };
+    pool(nt).in_place_scope(|s| {
+        for _ in 1..nt {
+            s.spawn(|_| work());
+        }
+        work();
+    });
+    slots
+        .into_iter()
+        .map(|c| c.into_inner().unwrap_or_else(|e| e.into_inner()).expect("every item was taken before the scope ended"))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn map_indexed_calls_each_item_once_and_returns_them_in_order() {
+        for threads in [Threads::Count(1), Threads::Count(2), Threads::Count(3), Threads::All] {
+            for n in [0, 1, 2, 7, 100] {
+                let calls: Vec<std::sync::atomic::AtomicUsize> = (0..n).map(|_| Default::default()).collect();
+                let out = map_indexed(n, threads, |k| {
+                    calls[k].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    k * k
+                });
+                assert_eq!(out, (0..n).map(|k| k * k).collect::<Vec<_>>(), "{threads:?}, n = {n}");
+                assert!(calls.iter().all(|c| c.load(std::sync::atomic::Ordering::Relaxed) == 1), "{threads:?}, n = {n}");
+            }
+        }
+    }
+}

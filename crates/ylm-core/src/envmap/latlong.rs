@@ -1102,14 +1102,8 @@ pub fn project_latlong<T: Pixel>(
         let (chunk, ahead) = pixels[rows.start * row_len..].split_at((rows.end - rows.start) * row_len);
         plan.project_chunk_ahead(k, chunk, ahead)
     };
-    let n_chunks = plan.n_chunks();
-    let parts: Vec<Result<Vec<f64>>> = if threads.resolve() <= 1 || n_chunks == 1 {
-        (0..n_chunks).map(job).collect()
-    } else {
-        use rayon::prelude::*;
-        crate::parallel::install(threads, || (0..n_chunks).into_par_iter().map(job).collect())
-    };
-    plan.sum(parts)
+    // the calling thread projects chunks from the start, the pool's helpers as they wake
+    plan.sum(crate::parallel::map_indexed(plan.n_chunks(), threads, job))
 }
 
 #[cfg(test)]
