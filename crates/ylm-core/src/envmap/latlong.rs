@@ -39,8 +39,9 @@
 //!   fixed order and agree to rounding.
 //! - Rows are processed in fixed chunks of [`ROWS_PER_CHUNK`]. A chunk keeps each row's
 //!   $A_m, B_m$ and combines them with $\Lambda_{lm}$ once, as dot products over its rows;
-//!   the chunks' partial sums are added in chunk order, so results do not depend on the thread count. Nothing of the size
-//!   of the image is allocated: peak memory is the image itself plus O(L·W + L²·C) per thread.
+//!   the chunks' partial sums are added in chunk order, so results do not depend on the
+//!   thread count. Nothing of the size of the image is allocated: peak memory is the image
+//!   itself plus O(L·W + L²·C) per thread.
 
 use crate::error::{CoreError, Result};
 use crate::legendre::{plm_column, qmm_seeds, SqrtTables};
