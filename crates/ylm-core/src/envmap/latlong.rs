@@ -534,8 +534,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// $\Lambda_{lm}(r) = \sum_q w_q \bar P_l^m(\cos\theta_{rq})$ for the `n_rows` rows whose
 /// `q = thetas.len() / n_rows` nodes are `thetas` (row-major) with weights `wsin`
-/// (GL weight × sin θ × Δθ/2), as (n_rows, tri) with `tri` = (L+1)(L+2)/2, entries of one
-/// row ordered m, then l − m.
+/// (GL weight × sin θ × Δθ/2), as (tri, n_rows) with `tri` = (L+1)(L+2)/2: entry
+/// `[k·n_rows + r]`, k running over m, then l − m (so that one (l, m) holds its rows in turn,
+/// for the chunk's combine).
 ///
 /// The recurrence of [`crate::legendre::scaled_column`] (Holmes & Featherstone 2002, eq. 11
 /// and 12) run across all nodes at once, so that each step is one vector loop. Unscaled:
@@ -554,11 +555,10 @@ fn row_integrals(thetas: &[f64], wsin: &[f64], n_rows: usize, l_max: usize) -> V
             let width_m = nl - m;
             let col = plm_column(m, l_max, thetas);
             for r in 0..n_rows {
-                let dst = &mut lambda[r * tri + col_start..r * tri + col_start + width_m];
                 for k in 0..q {
                     let i = r * q + k;
-                    for (d, v) in dst.iter_mut().zip(&col[i * width_m..(i + 1) * width_m]) {
-                        *d += wsin[i] * v;
+                    for (j, v) in col[i * width_m..(i + 1) * width_m].iter().enumerate() {
+                        lambda[(col_start + j) * n_rows + r] += wsin[i] * v;
                     }
                 }
             }
@@ -604,7 +604,7 @@ fn row_integrals(thetas: &[f64], wsin: &[f64], n_rows: usize, l_max: usize) -> V
                 for (w, v) in wsin[r * q..(r + 1) * q].iter().zip(&p[r * q..(r + 1) * q]) {
                     acc += w * v;
                 }
-                lambda[r * tri + k] = acc;
+                lambda[k * n_rows + r] = acc;
             }
             if l > m {
                 std::mem::swap(&mut p2, &mut p1);
@@ -665,8 +665,7 @@ impl<T: Pixel> Chunk<'_, T> {
             .collect();
         let wsin: Vec<f64> = thetas.iter().enumerate().map(|(i, t)| 0.5 * dtheta * gl.1[i % q] * t.sin()).collect();
         let n_rows = rows.len();
-        // lambda[(r, m, l − m)] (triangular per row)
-        let tri = nl * (nl + 1) / 2;
+        // lambda[(m, l − m), r] (triangular in (l, m), the chunk's rows innermost)
         let lambda = row_integrals(&thetas, &wsin, n_rows, l_max);
         // φ: fold each row and take the sums A_m, B_m
         let len = phi.len;
@@ -789,17 +788,11 @@ impl<T: Pixel> Chunk<'_, T> {
         }
         // combine, once per chunk: c_{l,±m} = (−1)^m √2 Δφ sinc_m Σ_r Λ_lm(r) {A_m(r), B_m(r)},
         // dot products over the chunk's rows
-        let mut lam_t = vec![0.0; tri * n_rows];
-        for ri in 0..n_rows {
-            for k in 0..tri {
-                lam_t[k * n_rows + ri] = lambda[ri * tri + k];
-            }
-        }
         let mut col_start = 0;
         for m in 0..=l_max {
             let f = factor[m];
             for l in m..=l_max {
-                let lam = &lam_t[(col_start + l - m) * n_rows..][..n_rows];
+                let lam = &lambda[(col_start + l - m) * n_rows..][..n_rows];
                 let ip = (l * (l + 1) + m) * c;
                 for ch in 0..c {
                     let k = (m * c + ch) * n_rows;
