@@ -66,7 +66,7 @@
 
 use crate::error::{CoreError, Result};
 use crate::grid::RingGrid;
-use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
+use crate::legendre::{qmm_seeds, scaled_column, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
 use crate::fft::{Planner, RealFft};
@@ -106,12 +106,25 @@ pub struct ShtPlan {
     /// The tables of every column m = 0..=l_max, computed once where they total at most
     /// [`COLUMN_TABLE_BYTES`] (empty otherwise: each transform computes them per column).
     columns: Vec<Column>,
+    /// $s_m\bar P_l^m(z_p)$ for every column m, degree l and ring pair p, where they total
+    /// at most [`PLM_TABLE_BYTES`] (empty otherwise): column m at `plm_offs[m]`, laid out
+    /// [block of W pairs][l − m][lane]. The transforms then read the values instead of
+    /// running the recurrence.
+    plm: Vec<f64>,
+    plm_offs: Vec<usize>,
 }
 
 /// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 630).
 /// At low l_max the tables cost a transform as much as a tenth of its time; at high l_max
 /// they cost under 3 % (bench/RESULTS.md), and are recomputed per call rather than held.
 const COLUMN_TABLE_BYTES: usize = 4 << 20;
+
+/// Most bytes of Legendre values a plan keeps: W · 8 · (L+1)(L+2)/2 per block of W ring
+/// pairs, up to l_max ≈ 68 on Gauss–Legendre. There a transform is short, and the
+/// recurrence's fixed costs per column and block (seeds, coefficient tables, the scaled
+/// phase) cost more than its arithmetic. A table read costs two FMAs per degree and block
+/// half where the recurrence costs three, and one table this size stays in L2.
+const PLM_TABLE_BYTES: usize = 768 << 10;
 
 impl std::fmt::Debug for ShtPlan {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -235,6 +248,8 @@ impl ShtPlan {
             ring_fft,
             simd: avx2::available(),
             columns: Vec::new(),
+            plm: Vec::new(),
+            plm_offs: Vec::new(),
         };
         // rec (16 B), d (8 B) and eps (16 B) per k ≈ (L − m)/2
         if 10 * (l_max + 1) * (l_max + 1) <= COLUMN_TABLE_BYTES {
@@ -246,7 +261,54 @@ impl ShtPlan {
                 })
                 .collect();
         }
+        plan.plm_table(&qmm);
         Ok(plan)
+    }
+
+    /// Fills `plm` and `plm_offs` where the table fits [`PLM_TABLE_BYTES`]. The seeds
+    /// $\bar P_m^m$ are walked in m exactly as the checkpoints are, and each column runs the
+    /// scaled three-term recurrence in l (legendre.rs `scaled_column`).
+    fn plm_table(&mut self, qmm: &[f64]) {
+        let (l_max, np) = (self.l_max, self.pairs.len());
+        let nb = np.div_ceil(W);
+        let n_values = nb * W * (l_max + 1) * (l_max + 2) / 2;
+        if n_values * 8 > PLM_TABLE_BYTES {
+            return;
+        }
+        let mut offs = Vec::with_capacity(l_max + 2);
+        let mut o = 0;
+        for m in 0..=l_max {
+            offs.push(o);
+            o += nb * (l_max + 1 - m) * W;
+        }
+        offs.push(o);
+        let mut vals = vec![0.0; o];
+        let mut col = vec![0.0; l_max + 1];
+        for p in 0..np {
+            let mut seed = Scaled::new(qmm[0]);
+            for m in 0..=l_max {
+                if m > 0 {
+                    seed.mul(self.rho[p] * self.seed_ratio[m]);
+                }
+                scaled_column(m, l_max, self.z[p], seed, &self.sq, &mut col);
+                let (len, s) = (l_max + 1 - m, self.scale(m));
+                let base = offs[m] + (p / W) * len * W + p % W;
+                for j in 0..len {
+                    vals[base + j * W] = s * col[m + j];
+                }
+            }
+        }
+        self.plm = vals;
+        self.plm_offs = offs;
+    }
+
+    /// Column m of the Legendre table, [block][l − m][lane] (empty without a table).
+    #[inline(always)]
+    fn plm_column(&self, m: usize) -> &[f64] {
+        match self.plm_offs.get(m + 1) {
+            Some(&end) => &self.plm[self.plm_offs[m]..end],
+            None => &[],
+        }
     }
 
     /// The tables of column m: the plan's own, or computed into `scratch`.
@@ -391,39 +453,63 @@ impl ShtPlan {
             });
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
-        // Fourier coefficients (A_m, B_m) as [chunk][ring][m − m0][channel][2]: each chunk's
-        // columns contiguous for its task, each ring's 16 m contiguous for its FFT
-        let per_chunk = nr * M_CHUNK * c * 2;
-        let mut fm = vec![0.0; (l_max / M_CHUNK + 1) * per_chunk];
+        // Fourier coefficients (A_m, B_m) as [ring][channel][m][2]: each ring's run of m
+        // contiguous for its FFT. The chunks of m write disjoint entries of every ring (zero
+        // where a block of rings is past its m limit).
+        let mut fm = vec![0.0; nr * c * (l_max + 1) * 2];
         // the coefficients by order: one sequential pass over the flat index (walking it per
         // order instead jumps ~2l values per degree, a cache miss each)
         let by_m = MMajor::new(l_max, c, coeffs);
         // step 1: Legendre transforms, chunks of M_CHUNK columns
-        for_chunks(threads, &mut fm, per_chunk, |chunk, out| {
+        let out = SharedOut {
+            ptr: fm.as_mut_ptr(),
+            len: fm.len(),
+        };
+        let column = |chunk: usize| {
             pulp::Arch::new().dispatch(SynthChunk {
                 plan: self,
                 chunk,
                 out,
                 by_m: &by_m,
                 c,
-            });
-        });
+            })
+        };
+        let n_chunks = l_max / M_CHUNK + 1;
+        if threads.resolve() <= 1 {
+            (0..n_chunks).for_each(column);
+        } else {
+            install(threads, || (0..n_chunks).into_par_iter().for_each(column));
+        }
         // step 2: one real FFT per ring
         self.rings_synthesis(&fm, samples, c, threads);
         Ok(())
     }
 
-    /// Step 1 of synthesis for the columns m0..m0+16 (`out`: their Fourier coefficients).
+    /// Step 1 of synthesis for the columns m0..m0+16, written into their entries of `out`
+    /// (the Fourier coefficients [ring][channel][m][2]).
     #[inline(always)]
-    fn synth_chunk(&self, chunk: usize, out: &mut [f64], by_m: &MMajor, c: usize) {
+    fn synth_chunk(&self, chunk: usize, out: SharedOut, by_m: &MMajor, c: usize) {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(self.l_max + 1);
         let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
-            let dm = m - m0;
-            let fm = &mut *out;
+            let fm = out;
             let coeffs = by_m.row(m);
+            if !self.plm.is_empty() {
+                let mut ch0 = 0;
+                while ch0 < c {
+                    let cg = (c - ch0).min(4);
+                    match cg {
+                        1 => self.synth_table_column::<1>(m, ch0, c, coeffs, fm),
+                        2 => self.synth_table_column::<2>(m, ch0, c, coeffs, fm),
+                        3 => self.synth_table_column::<3>(m, ch0, c, coeffs, fm),
+                        _ => self.synth_table_column::<4>(m, ch0, c, coeffs, fm),
+                    }
+                    ch0 += cg;
+                }
+                continue;
+            }
             let col = self.column_of(m, &mut scratch);
             for (bi, sd) in seeds.iter_mut().enumerate() {
                 self.advance_seeds(sd, bi * W, m);
@@ -432,31 +518,30 @@ impl ShtPlan {
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.synth_column::<1>(m, dm, ch0, c, col, &seeds, coeffs, fm),
-                    2 => self.synth_column::<2>(m, dm, ch0, c, col, &seeds, coeffs, fm),
-                    3 => self.synth_column::<3>(m, dm, ch0, c, col, &seeds, coeffs, fm),
-                    _ => self.synth_column::<4>(m, dm, ch0, c, col, &seeds, coeffs, fm),
+                    1 => self.synth_column::<1>(m, ch0, c, col, &seeds, coeffs, fm),
+                    2 => self.synth_column::<2>(m, ch0, c, col, &seeds, coeffs, fm),
+                    3 => self.synth_column::<3>(m, ch0, c, col, &seeds, coeffs, fm),
+                    _ => self.synth_column::<4>(m, ch0, c, col, &seeds, coeffs, fm),
                 }
                 ch0 += cg;
             }
         }
     }
 
-    /// Column m (`dm` = m − m0 in its chunk) of synthesis for the channels ch0..ch0+CG, all
-    /// ring pairs. `coeffs`: (c_{l,m}, c_{l,−m}) as [l − m][channel]. Writes (A_m, B_m) of
-    /// each ring into the chunk's `fm` at `((ring · 16 + dm) · c + channel) · 2`.
+    /// Column m of synthesis for the channels ch0..ch0+CG, all ring pairs. `coeffs`:
+    /// (c_{l,m}, c_{l,−m}) as [l − m][channel]. Writes (A_m, B_m) of each ring into `fm` at
+    /// `((ring · c + channel) · (l_max + 1) + m) · 2`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn synth_column<const CG: usize>(
         &self,
         m: usize,
-        dm: usize,
         ch0: usize,
         c: usize,
         col: &Column,
         seeds: &[[Scaled; W]],
         coeffs: (&[f64], &[f64]),
-        fm: &mut [f64],
+        fm: SharedOut,
     ) {
         let s = self.scale(m);
         let (cpos, cneg) = coeffs;
@@ -515,13 +600,69 @@ impl ShtPlan {
                 for (g, a) in acc.iter().enumerate() {
                     let ch = ch0 + g;
                     let (or, oi) = (z[w] * a[2][w], z[w] * a[3][w]);
-                    let n = ((pair.north * M_CHUNK + dm) * c + ch) * 2;
-                    fm[n] = a[0][w] + or;
-                    fm[n + 1] = a[1][w] + oi;
+                    let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
+                    // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
+                    unsafe {
+                        fm.write(n, a[0][w] + or);
+                        fm.write(n + 1, a[1][w] + oi);
+                    }
                     if let Some(sr) = pair.south {
-                        let o = ((sr * M_CHUNK + dm) * c + ch) * 2;
-                        fm[o] = a[0][w] - or;
-                        fm[o + 1] = a[1][w] - oi;
+                        let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
+                        // SAFETY: as above.
+                        unsafe {
+                            fm.write(o, a[0][w] - or);
+                            fm.write(o + 1, a[1][w] - oi);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`Self::synth_column`] from the Legendre table: per block, the even and the odd degrees
+    /// (l − m) summed apart, $E = \sum_{l-m\ \rm even} s_m\bar P_l^m c_l$ and O likewise; then
+    /// north = E + O, south = E − O ($\bar P_l^m(-z) = (-1)^{l-m}\bar P_l^m(z)$).
+    #[inline(always)]
+    fn synth_table_column<const CG: usize>(
+        &self,
+        m: usize,
+        ch0: usize,
+        c: usize,
+        coeffs: (&[f64], &[f64]),
+        fm: SharedOut,
+    ) {
+        let len = self.l_max + 1 - m;
+        let col = self.plm_column(m);
+        for bi in 0..self.pairs.len().div_ceil(W) {
+            let Some((b0, b1)) = self.active_block(bi, m) else {
+                continue;
+            };
+            let tab = &col[bi * len * W..(bi + 1) * len * W];
+            // acc[ch]: even (re, im), odd (re, im)
+            let mut acc = [[[0.0f64; W]; 4]; CG];
+            if self.simd {
+                // SAFETY: `simd` is set only where avx2::available() said so.
+                unsafe { avx2::synth_table::<CG>(tab, coeffs, ch0, c, &mut acc) };
+            } else {
+                synth_table_kernel::<CG>(tab, coeffs, ch0, c, &mut acc);
+            }
+            for w in 0..b1 - b0 {
+                let pair = self.pairs[b0 + w];
+                for (g, a) in acc.iter().enumerate() {
+                    let ch = ch0 + g;
+                    let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
+                    // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
+                    unsafe {
+                        fm.write(n, a[0][w] + a[2][w]);
+                        fm.write(n + 1, a[1][w] + a[3][w]);
+                    }
+                    if let Some(sr) = pair.south {
+                        let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
+                        // SAFETY: as above.
+                        unsafe {
+                            fm.write(o, a[0][w] - a[2][w]);
+                            fm.write(o + 1, a[1][w] - a[3][w]);
+                        }
                     }
                 }
             }
@@ -548,13 +689,13 @@ impl ShtPlan {
         (z, z.map(|v| v * v))
     }
 
-    /// Step 2 of synthesis: one real FFT per ring, in groups of 8 consecutive rings (whose
-    /// Fourier coefficients lie side by side in each chunk of `fm`).
+    /// Step 2 of synthesis: one real FFT per ring and channel, in tasks of 8 consecutive
+    /// rings. `fm`: (A_m, B_m) as [ring][channel][m][2].
     fn rings_synthesis(&self, fm: &[f64], samples: &mut [f64], c: usize, threads: Threads) {
         const RG: usize = 8;
         let nr = self.grid.n_rings();
-        let per_chunk = nr * M_CHUNK * c * 2;
         let l_max = self.l_max;
+        let row = (l_max + 1) * 2;
         let mut groups: Vec<(usize, &mut [f64])> = Vec::with_capacity(nr.div_ceil(RG));
         let mut rest = samples;
         for r0 in (0..nr).step_by(RG) {
@@ -565,73 +706,36 @@ impl ShtPlan {
         }
         let run = |(r0, out): (usize, &mut [f64])| {
             let rings = r0..(r0 + RG).min(nr);
-            let mut specs: Vec<Vec<Complex<f64>>> = rings
-                .clone()
-                .map(|r| vec![Complex::new(0.0, 0.0); self.grid.n_phi[r] / 2 + 1])
-                .collect();
             let nmax = rings.clone().map(|r| self.grid.n_phi[r]).max().unwrap_or(0);
-            let mut buf = vec![0.0; nmax];
+            let mut spec_buf = vec![Complex::new(0.0, 0.0); nmax / 2 + 1];
+            let mut buf = vec![0.0; if c == 1 { 0 } else { nmax }];
             let scratch_len = rings
                 .clone()
                 .map(|r| self.ffts[self.ring_fft[r]].scratch_len())
                 .max()
                 .unwrap_or(0);
             let mut scratch = vec![Complex::new(0.0, 0.0); scratch_len];
-            let phases: Vec<Option<Vec<Complex<f64>>>> = rings
-                .clone()
-                .map(|r| ring_phases(self.grid.phi0[r], l_max))
-                .collect();
-            for k in 0..c {
-                specs
-                    .iter_mut()
-                    .for_each(|s| s.iter_mut().for_each(|v| *v = Complex::new(0.0, 0.0)));
-                for chunk in 0..=l_max / M_CHUNK {
-                    let (mlo, mhi) = (chunk * M_CHUNK, ((chunk + 1) * M_CHUNK).min(l_max + 1));
-                    for (i, r) in rings.clone().enumerate() {
-                        let (spec, n) = (&mut specs[i], self.grid.n_phi[r]);
-                        let base = chunk * per_chunk + (r * M_CHUNK * c + k) * 2;
-                        // b = m mod n from one division per chunk
-                        let mut b = mlo % n;
-                        for m in mlo..mhi {
-                            if m > mlo {
-                                b += 1;
-                                if b == n {
-                                    b = 0;
-                                }
-                            }
-                            let o = base + (m - mlo) * c * 2;
-                            let (am, bm) = (fm[o], fm[o + 1]);
-                            let x = match &phases[i] {
-                                None => Complex::new(am, -bm),
-                                Some(ph) => Complex::new(am, -bm) * ph[m],
-                            };
-                            if m == 0 {
-                                spec[0].re += x.re;
-                            } else if b == 0 || 2 * b == n {
-                                spec[b].re += x.re;
-                            } else if 2 * b < n {
-                                spec[b] += x * 0.5;
-                            } else {
-                                spec[n - b] += x.conj() * 0.5;
-                            }
-                        }
-                    }
-                }
-                let mut pos = 0;
-                for (i, r) in rings.clone().enumerate() {
-                    let n = self.grid.n_phi[r];
+            let mut pos = 0;
+            for r in rings {
+                let n = self.grid.n_phi[r];
+                let fft = &self.ffts[self.ring_fft[r]];
+                let phases = ring_phases(self.grid.phi0[r], l_max);
+                let spec = &mut spec_buf[..n / 2 + 1];
+                for k in 0..c {
+                    let f = &fm[(r * c + k) * row..][..row];
+                    ring_spectrum(f, phases.as_deref(), n, spec);
                     if c == 1 {
                         // one channel: the ring's samples are contiguous, the FFT writes them
-                        self.ffts[self.ring_fft[r]].inverse(&specs[i], &mut out[pos..pos + n], &mut scratch);
+                        fft.inverse(spec, &mut out[pos..pos + n], &mut scratch);
                     } else {
                         let buf = &mut buf[..n];
-                        self.ffts[self.ring_fft[r]].inverse(&specs[i], buf, &mut scratch);
+                        fft.inverse(spec, buf, &mut scratch);
                         for (j, v) in buf.iter().enumerate() {
                             out[(pos + j) * c + k] = *v;
                         }
                     }
-                    pos += n;
                 }
+                pos += n;
             }
         };
         if threads.resolve() <= 1 {
@@ -710,6 +814,25 @@ impl ShtPlan {
                         }
                         fft.forward(inp, spec, &mut scratch);
                     }
+                    if 2 * l_max < n && phases.is_none() && c == 1 {
+                        // nothing folds, φ0 = 0 and one channel: S_m = Z_m, contiguous
+                        out[0] = wr * spec[0].re;
+                        out[1] = 0.0;
+                        let o = &mut out[2..2 * (l_max + 1)];
+                        for (o, z) in o.chunks_exact_mut(2).zip(&spec[1..=l_max]) {
+                            o[0] = wr * z.re;
+                            o[1] = -wr * z.im;
+                        }
+                        continue;
+                    }
+                    if 2 * l_max < n && phases.is_none() {
+                        // nothing folds and φ0 = 0: S_m = Z_m
+                        for (m, (o, z)) in out.chunks_exact_mut(2 * c).zip(spec.iter()).enumerate() {
+                            o[2 * k] = wr * z.re;
+                            o[2 * k + 1] = if m == 0 { 0.0 } else { -wr * z.im };
+                        }
+                        continue;
+                    }
                     // b = m mod n, kept by increments (a division per m costs more than the rest)
                     let mut b = 0;
                     for m in 0..=l_max {
@@ -769,18 +892,34 @@ impl ShtPlan {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(l_max + 1);
         let mut out = Vec::new();
+        let mut part_buf = Vec::new();
         let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
-            let col = self.column_of(m, &mut scratch);
-            for (bi, sd) in seeds.iter_mut().enumerate() {
-                self.advance_seeds(sd, bi * W, m);
-            }
             let len = (l_max + 1 - m) * c;
             out.clear();
             out.resize(2 * len, 0.0);
             let (cre, cim) = out.split_at_mut(len);
+            let table = !self.plm.is_empty();
+            let col = if table {
+                &scratch
+            } else {
+                for (bi, sd) in seeds.iter_mut().enumerate() {
+                    self.advance_seeds(sd, bi * W, m);
+                }
+                self.column_of(m, &mut scratch)
+            };
             let mut ch0 = 0;
+            while table && ch0 < c {
+                let cg = (c - ch0).min(4);
+                match cg {
+                    1 => self.anal_table_column::<1>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
+                    2 => self.anal_table_column::<2>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
+                    3 => self.anal_table_column::<3>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
+                    _ => self.anal_table_column::<4>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
+                }
+                ch0 += cg;
+            }
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
@@ -904,6 +1043,118 @@ impl ShtPlan {
                     cim[i + c] = s * (d * hsum4(&p[3]));
                 }
                 prev[gi] = [sr, si];
+            }
+        }
+    }
+}
+
+impl ShtPlan {
+    /// [`Self::anal_column`] from the Legendre table: the inputs of each pair as
+    /// north + south (even degrees l − m) and north − south (odd), summed against the table
+    /// lane-wise per degree, then across the four lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn anal_table_column<const CG: usize>(
+        &self,
+        m: usize,
+        ch0: usize,
+        c: usize,
+        g: &[f64],
+        per_r: usize,
+        cre: &mut [f64],
+        cim: &mut [f64],
+        part_buf: &mut Vec<f64>,
+    ) {
+        let len = self.l_max + 1 - m;
+        let col = self.plm_column(m);
+        // lane-wise partial sums [l − m][channel][re, im][4 lanes], in the chunk's buffer
+        part_buf.clear();
+        part_buf.resize(len * 8 * CG, 0.0);
+        // SAFETY: [[[f64; 4]; 2]; CG] is 8 CG f64 with the alignment of f64, and the buffer
+        // holds len of them; the borrow of `part_buf` ends with this function.
+        let part: &mut [[[[f64; 4]; 2]; CG]] =
+            unsafe { std::slice::from_raw_parts_mut(part_buf.as_mut_ptr().cast(), len) };
+        for bi in 0..self.pairs.len().div_ceil(W) {
+            let Some((b0, b1)) = self.active_block(bi, m) else {
+                continue;
+            };
+            let tab = &col[bi * len * W..(bi + 1) * len * W];
+            // inputs [channel][q][w]: q = 0, 1 north + south (re, im); 2, 3 north − south
+            let mut x = [[[0.0f64; W]; 4]; CG];
+            for w in 0..b1 - b0 {
+                let pair = self.pairs[b0 + w];
+                for (gi, xg) in x.iter_mut().enumerate() {
+                    let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
+                    let (nre, nim) = (g[o], g[o + 1]);
+                    let (sre, sim) = match pair.south {
+                        Some(s) => {
+                            let o = s * per_r + (m * c + ch0 + gi) * 2;
+                            (g[o], g[o + 1])
+                        }
+                        None => (0.0, 0.0),
+                    };
+                    xg[0][w] = nre + sre;
+                    xg[1][w] = nim + sim;
+                    xg[2][w] = nre - sre;
+                    xg[3][w] = nim - sim;
+                }
+            }
+            if self.simd {
+                // SAFETY: `simd` is set only where avx2::available() said so.
+                unsafe { avx2::anal_table::<CG>(tab, &x, part) };
+            } else {
+                anal_table_kernel::<CG>(tab, &x, part);
+            }
+        }
+        for (j, pj) in part.iter().enumerate() {
+            for (gi, p) in pj.iter().enumerate() {
+                let i = j * c + ch0 + gi;
+                cre[i] = hsum4(&p[0]);
+                cim[i] = hsum4(&p[1]);
+            }
+        }
+    }
+}
+
+/// The synthesis sums from the Legendre table on W lanes: `acc[ch]` = (even re, even im,
+/// odd re, odd im) += tab[j] · (c_{m+j, m}, c_{m+j, −m}), j = l − m.
+#[inline(always)]
+fn synth_table_kernel<const CG: usize>(
+    tab: &[f64],
+    coeffs: (&[f64], &[f64]),
+    ch0: usize,
+    c: usize,
+    acc: &mut [[[f64; W]; 4]; CG],
+) {
+    let (cpos, cneg) = coeffs;
+    for (j, p) in tab.chunks_exact(W).enumerate() {
+        let q = 2 * (j & 1);
+        for (g, a) in acc.iter_mut().enumerate() {
+            let (cr, ci) = (cpos[j * c + ch0 + g], cneg[j * c + ch0 + g]);
+            for w in 0..W {
+                a[q][w] = p[w].mul_add(cr, a[q][w]);
+                a[q + 1][w] = p[w].mul_add(ci, a[q + 1][w]);
+            }
+        }
+    }
+}
+
+/// The analysis sums from the Legendre table: `part[j][ch]` (re, im) += tab[j] · x (the
+/// even inputs for even j, the odd ones for odd j), the two halves of the W lanes summed
+/// into four.
+#[inline(always)]
+fn anal_table_kernel<const CG: usize>(
+    tab: &[f64],
+    x: &[[[f64; W]; 4]; CG],
+    part: &mut [[[[f64; 4]; 2]; CG]],
+) {
+    for (j, (p, pj)) in tab.chunks_exact(W).zip(part.iter_mut()).enumerate() {
+        let q = 2 * (j & 1);
+        for (pg, xg) in pj.iter_mut().zip(x) {
+            for h in 0..2 {
+                for i in 0..4 {
+                    pg[h][i] = p[i + 4].mul_add(xg[q + h][i + 4], p[i].mul_add(xg[q + h][i], pg[h][i]));
+                }
             }
         }
     }
@@ -1064,7 +1315,7 @@ fn scaled_phase(
 struct SynthChunk<'a> {
     plan: &'a ShtPlan,
     chunk: usize,
-    out: &'a mut [f64],
+    out: SharedOut,
     by_m: &'a MMajor,
     c: usize,
 }
@@ -1096,8 +1347,9 @@ impl pulp::WithSimd for AnalChunk<'_> {
     }
 }
 
-/// The output coefficients (n, c), written by the analysis chunks in parallel. Chunk j
-/// writes only the entries l(l+1) ± m of its own orders m ∈ 16j..16j+16, so no two tasks
+/// An output written by the chunks of orders in parallel: the coefficients (n, c) of
+/// analysis, or the Fourier coefficients of synthesis. Chunk j writes only the entries of its
+/// own orders m ∈ 16j..16j+16 (l(l+1) ± m, or the (A_m, B_m) of each ring), so no two tasks
 /// write the same element.
 #[derive(Clone, Copy)]
 struct SharedOut {
@@ -1140,6 +1392,61 @@ fn for_chunks(
                 .enumerate()
                 .for_each(|(i, c)| f(i, c))
         });
+    }
+}
+
+/// The half spectrum (n/2 + 1) of one ring from its Fourier coefficients `f` = (A_m, B_m),
+/// m = 0..=l_max: X_b = Σ_{m ≡ ±b (mod n)} of ½ (A_m − i B_m) e^{imφ0} (its conjugate for
+/// m ≡ −b), the terms m ≥ n/2 folded (aliased) onto the ring's n frequencies. Where
+/// n > 2 l_max nothing folds and each X_m has one term.
+#[inline(always)]
+fn ring_spectrum(f: &[f64], phases: Option<&[Complex<f64>]>, n: usize, spec: &mut [Complex<f64>]) {
+    let l_max = f.len() / 2 - 1;
+    let term = |m: usize| {
+        let x = Complex::new(f[2 * m], -f[2 * m + 1]);
+        match phases {
+            None => x,
+            Some(ph) => x * ph[m],
+        }
+    };
+    if 2 * l_max < n {
+        spec[0] = Complex::new(term(0).re, 0.0);
+        match phases {
+            None => {
+                for (m, s) in spec[1..=l_max].iter_mut().enumerate() {
+                    let m = m + 1;
+                    *s = Complex::new(f[2 * m] * 0.5, -f[2 * m + 1] * 0.5);
+                }
+            }
+            Some(_) => {
+                for (m, s) in spec[1..=l_max].iter_mut().enumerate() {
+                    *s = term(m + 1) * 0.5;
+                }
+            }
+        }
+        spec[l_max + 1..].fill(Complex::new(0.0, 0.0));
+        return;
+    }
+    spec.fill(Complex::new(0.0, 0.0));
+    // b = m mod n, kept by increments
+    let mut b = 0;
+    for m in 0..=l_max {
+        if m > 0 {
+            b += 1;
+            if b == n {
+                b = 0;
+            }
+        }
+        let x = term(m);
+        if m == 0 {
+            spec[0].re += x.re;
+        } else if b == 0 || 2 * b == n {
+            spec[b].re += x.re;
+        } else if 2 * b < n {
+            spec[b] += x * 0.5;
+        } else {
+            spec[n - b] += x.conj() * 0.5;
+        }
     }
 }
 
@@ -1329,6 +1636,128 @@ mod avx2 {
         }
     }
 
+    /// [`super::synth_table_kernel`]: degrees two at a time (even, odd), the two halves of
+    /// the block sharing each broadcast.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`available`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn synth_table<const CG: usize>(
+        tab: &[f64],
+        coeffs: (&[f64], &[f64]),
+        ch0: usize,
+        c: usize,
+        acc: &mut [[[f64; W]; 4]; CG],
+    ) {
+        const { assert!(W == 8) };
+        let len = tab.len() / W;
+        let (cpos, cneg) = coeffs;
+        assert!(ch0 + CG <= c && cpos.len() >= len * c && cneg.len() >= len * c);
+        let (tp, pp, np) = (tab.as_ptr(), cpos.as_ptr(), cneg.as_ptr());
+        // SAFETY: tab holds len rows of W values, cpos and cneg len rows of c (asserted).
+        unsafe {
+            let mut a = [[[_mm256_setzero_pd(); 2]; 4]; CG];
+            // degree j into the sums q, q + 1 (q = 0 for even j, 2 for odd: constant in
+            // each unrolled half, so the sums stay in registers)
+            #[inline(always)]
+            unsafe fn one<const CG: usize, const Q: usize>(
+                a: &mut [[[__m256d; 2]; 4]; CG],
+                tp: *const f64,
+                pp: *const f64,
+                np: *const f64,
+                j: usize,
+                ch0: usize,
+                c: usize,
+            ) {
+                // SAFETY: as in the caller.
+                unsafe {
+                    let (pa, pb) = (_mm256_loadu_pd(tp.add(j * W)), _mm256_loadu_pd(tp.add(j * W + 4)));
+                    for g in 0..CG {
+                        let cr = _mm256_broadcast_sd(&*pp.add(j * c + ch0 + g));
+                        let ci = _mm256_broadcast_sd(&*np.add(j * c + ch0 + g));
+                        a[g][Q][0] = _mm256_fmadd_pd(pa, cr, a[g][Q][0]);
+                        a[g][Q][1] = _mm256_fmadd_pd(pb, cr, a[g][Q][1]);
+                        a[g][Q + 1][0] = _mm256_fmadd_pd(pa, ci, a[g][Q + 1][0]);
+                        a[g][Q + 1][1] = _mm256_fmadd_pd(pb, ci, a[g][Q + 1][1]);
+                    }
+                }
+            }
+            let mut j = 0;
+            while j + 1 < len {
+                one::<CG, 0>(&mut a, tp, pp, np, j, ch0, c);
+                one::<CG, 2>(&mut a, tp, pp, np, j + 1, ch0, c);
+                j += 2;
+            }
+            if j < len {
+                one::<CG, 0>(&mut a, tp, pp, np, j, ch0, c);
+            }
+            for g in 0..CG {
+                for q in 0..4 {
+                    _mm256_storeu_pd(acc[g][q].as_mut_ptr(), a[g][q][0]);
+                    _mm256_storeu_pd(acc[g][q].as_mut_ptr().add(4), a[g][q][1]);
+                }
+            }
+        }
+    }
+
+    /// [`super::anal_table_kernel`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`available`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn anal_table<const CG: usize>(
+        tab: &[f64],
+        x: &[[[f64; W]; 4]; CG],
+        part: &mut [[[[f64; 4]; 2]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let len = part.len();
+        assert!(tab.len() >= len * W);
+        let (tp, pp) = (tab.as_ptr(), part.as_mut_ptr() as *mut f64);
+        // SAFETY: tab holds len rows of W values, part len rows of 8 CG (asserted).
+        unsafe {
+            let mut xa = [[_mm256_setzero_pd(); 4]; CG];
+            let mut xb = [[_mm256_setzero_pd(); 4]; CG];
+            for g in 0..CG {
+                for q in 0..4 {
+                    xa[g][q] = _mm256_loadu_pd(x[g][q].as_ptr());
+                    xb[g][q] = _mm256_loadu_pd(x[g][q].as_ptr().add(4));
+                }
+            }
+            // degree j from the inputs q, q + 1 (Q = 0 for even j, 2 for odd)
+            #[inline(always)]
+            unsafe fn one<const CG: usize, const Q: usize>(
+                xa: &[[__m256d; 4]; CG],
+                xb: &[[__m256d; 4]; CG],
+                tp: *const f64,
+                pp: *mut f64,
+                j: usize,
+            ) {
+                // SAFETY: as in the caller.
+                unsafe {
+                    let (pa, pb) = (_mm256_loadu_pd(tp.add(j * W)), _mm256_loadu_pd(tp.add(j * W + 4)));
+                    let row = pp.add(j * 8 * CG);
+                    for g in 0..CG {
+                        for h in 0..2 {
+                            let ptr = row.add((g * 2 + h) * 4);
+                            let v = _mm256_fmadd_pd(pa, xa[g][Q + h], _mm256_loadu_pd(ptr));
+                            _mm256_storeu_pd(ptr, _mm256_fmadd_pd(pb, xb[g][Q + h], v));
+                        }
+                    }
+                }
+            }
+            let mut j = 0;
+            while j + 1 < len {
+                one::<CG, 0>(&xa, &xb, tp, pp, j);
+                one::<CG, 2>(&xa, &xb, tp, pp, j + 1);
+                j += 2;
+            }
+            if j < len {
+                one::<CG, 0>(&xa, &xb, tp, pp, j);
+            }
+        }
+    }
+
     /// [`super::anal_kernel`] (W = 8: two halves, summed into the four-lane partials).
     ///
     /// # Safety
@@ -1396,6 +1825,22 @@ mod avx2 {
     pub fn available() -> bool {
         false
     }
+    pub unsafe fn synth_table<const CG: usize>(
+        _: &[f64],
+        _: (&[f64], &[f64]),
+        _: usize,
+        _: usize,
+        _: &mut [[[f64; W]; 4]; CG],
+    ) {
+        unreachable!()
+    }
+    pub unsafe fn anal_table<const CG: usize>(
+        _: &[f64],
+        _: &[[[f64; W]; 4]; CG],
+        _: &mut [[[[f64; 4]; 2]; CG]],
+    ) {
+        unreachable!()
+    }
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn synth<const CG: usize>(
         _: &[[f64; 2]],
@@ -1459,6 +1904,73 @@ mod tests {
         }
     }
 
+    /// The Legendre table and the recurrence give the same transforms to rounding: f64
+    /// round-off of ~(L+1) terms of size ≤ 1 per degree, so 1e-13 relative is ample at
+    /// l_max ≤ 64 (measured: a few 1e-16). Gauss–Legendre and a φ0 ≠ 0 equirect grid, one
+    /// and three channels, both kernels.
+    #[test]
+    fn legendre_table_matches_the_recurrence() {
+        let grids = [
+            (RingGrid::gauss_legendre(65, 130).unwrap(), 64),
+            (RingGrid::equirect(30, 60).unwrap(), 20),
+        ];
+        for (grid, l_max) in grids {
+            let mut plan = ShtPlan::new(grid, l_max, true).unwrap();
+            assert!(!plan.plm.is_empty(), "l_max {l_max} is within PLM_TABLE_BYTES");
+            let simd = plan.simd;
+            for c in [1, 3] {
+                let coeffs = data(plan.n_coeffs() * c, 13);
+                let samples = data(plan.grid().n_samples() * c, 17);
+                let run = |plan: &ShtPlan| {
+                    let mut out = vec![0.0; samples.len()];
+                    let mut back = vec![0.0; coeffs.len()];
+                    plan.synthesis(&coeffs, &mut out, c, Threads::Count(1)).unwrap();
+                    plan.analysis(&samples, &mut back, c, Threads::Count(1)).unwrap();
+                    (out, back)
+                };
+                let rel = |a: &[f64], b: &[f64]| {
+                    let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+                    let n: f64 = b.iter().map(|y| y * y).sum();
+                    (d / n).sqrt()
+                };
+                let tables = (std::mem::take(&mut plan.plm), std::mem::take(&mut plan.plm_offs));
+                let reference = run(&plan);
+                (plan.plm, plan.plm_offs) = tables;
+                for kernel in [true, false] {
+                    plan.simd = kernel && simd;
+                    let table = run(&plan);
+                    assert!(rel(&table.0, &reference.0) < 1e-13, "synthesis, l_max {l_max}, c {c}");
+                    assert!(rel(&table.1, &reference.1) < 1e-13, "analysis, l_max {l_max}, c {c}");
+                }
+                plan.simd = simd;
+            }
+        }
+    }
+
+    /// The spectrum of a ring where nothing folds (n > 2 l_max) equals the general folding
+    /// loop's, with and without a phase φ0; and the folding loop sums the aliased terms.
+    #[test]
+    fn ring_spectrum_fast_path_equals_the_folding_loop() {
+        let l_max = 20;
+        let f = data(2 * (l_max + 1), 23);
+        for phi0 in [0.0, 0.37] {
+            let ph = ring_phases(phi0, l_max);
+            for n in [42, 43, 64] {
+                let mut fast = vec![Complex::new(9.0, 9.0); n / 2 + 1];
+                ring_spectrum(&f, ph.as_deref(), n, &mut fast);
+                // the folding loop alone: a longer coefficient run whose tail is zero
+                let mut g = f.clone();
+                g.resize(2 * (n / 2 + 1).max(l_max + 1) + 2 * n, 0.0);
+                let mut slow = vec![Complex::new(9.0, 9.0); n / 2 + 1];
+                let ph_long = ring_phases(phi0, g.len() / 2 - 1);
+                ring_spectrum(&g, ph_long.as_deref(), n, &mut slow);
+                for (a, b) in fast.iter().zip(&slow) {
+                    assert!((a - b).norm() <= 1e-15 * (1.0 + b.norm()), "n {n}, φ0 {phi0}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
     /// A plan's own column tables and tables computed per call give the same bits, and the
     /// one-channel paths (regrouping, scatter) agree with the general ones: each channel of a
     /// two-channel transform equals the one-channel transform of that channel.
@@ -1467,6 +1979,9 @@ mod tests {
         let (grid, l_max) = (RingGrid::gauss_legendre(61, 122).unwrap(), 60);
         let mut plan = ShtPlan::new(grid, l_max, true).unwrap();
         assert_eq!(plan.columns.len(), l_max + 1, "l_max 60 is within COLUMN_TABLE_BYTES");
+        // the recurrence path (l_max 60 would read the Legendre table)
+        plan.plm.clear();
+        plan.plm_offs.clear();
         let (n, ns) = (plan.n_coeffs(), plan.grid().n_samples());
         let (coeffs, samples) = (data(2 * n, 3), data(2 * ns, 5));
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
