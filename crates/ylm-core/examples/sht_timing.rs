@@ -1,9 +1,10 @@
 //! Timing of the ring-grid transforms (development aid; the side-by-side benchmark is
 //! bench/bench_sht.py). `LS=256,1024 cargo run --release -p ylm-core --example sht_timing`
 //! prints the median of 5 runs per l_max on the Gauss–Legendre grid (l_max+1) × (2 l_max+2),
-//! 1 thread, one channel, and the relative round-trip error.
+//! 1 thread, one channel, and the relative round-trip error. `GRID=dh` times the
+//! Driscoll–Healy grid (2 l_max + 2) × (2 l_max + 2) instead.
 use std::time::Instant;
-use ylm_core::grid::RingGrid;
+use ylm_core::grid::{GridKind, RingGrid};
 use ylm_core::parallel::Threads;
 use ylm_core::sht::ShtPlan;
 
@@ -23,7 +24,11 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(5);
     for l_max in ls {
-        let grid = RingGrid::gauss_legendre(l_max + 1, 2 * l_max + 2).unwrap();
+        let grid = if std::env::var("GRID").as_deref() == Ok("dh") {
+            RingGrid::equiangular(GridKind::DriscollHealy, 2 * l_max + 2, 2 * l_max + 2).unwrap()
+        } else {
+            RingGrid::gauss_legendre(l_max + 1, 2 * l_max + 2).unwrap()
+        };
         let plan = ShtPlan::new(grid, l_max, true).unwrap();
         let n = plan.n_coeffs();
         let mut s = 1u64;

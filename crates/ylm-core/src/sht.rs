@@ -53,7 +53,17 @@
 //! \[1\]). The kernels run on 8 ring pairs at once, in AVX2 + FMA intrinsics where the CPU
 //! has them (module `avx2`); the portable code does the same operations in the same order.
 //! The tables of a column ($a_k, b_k$, $D_k$, $\epsilon_l$) are computed by the plan once
-//! when all of them fit `COLUMN_TABLE_BYTES` (to l_max ≈ 630), else per call and column.
+//! when all of them fit `COLUMN_TABLE_BYTES` (to l_max ≈ 1260), else per call and column.
+//!
+//! # Small l_max: a table of $\bar P_l^m$
+//!
+//! Where all the values $s_m\bar P_l^m(z_p)$ fit `PLM_TABLE_BYTES` (to l_max ≈ 68 on
+//! Gauss–Legendre), the plan holds them and step 1 is a product with the table instead: per
+//! block of ring pairs, synthesis sums the even and the odd degrees l − m apart (north =
+//! even + odd, south = even − odd) and analysis sums north + south against the even degrees
+//! and north − south against the odd ones. Two FMAs per degree and block half, against three
+//! for the recurrence, and none of its fixed costs per column and block (seeds, coefficient
+//! tables, the scaled phase), which dominate a transform this short.
 //!
 //! Parallelism: step 1 over fixed chunks of 16 m, step 2 over groups of 8 rings. Each output
 //! element is computed by the same code in the same order whatever the thread count, so the
@@ -114,10 +124,11 @@ pub struct ShtPlan {
     plm_offs: Vec<usize>,
 }
 
-/// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 630).
-/// At low l_max the tables cost a transform as much as a tenth of its time; at high l_max
-/// they cost under 3 % (bench/RESULTS.md), and are recomputed per call rather than held.
-const COLUMN_TABLE_BYTES: usize = 4 << 20;
+/// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 1260).
+/// Computed per call they cost a transform a tenth of its time at low l_max and about 3 %
+/// at l_max 1024 (bench/RESULTS.md); above the limit they are recomputed per call rather
+/// than held.
+const COLUMN_TABLE_BYTES: usize = 16 << 20;
 
 /// Most bytes of Legendre values a plan keeps: W · 8 · (L+1)(L+2)/2 per block of W ring
 /// pairs, up to l_max ≈ 68 on Gauss–Legendre. There a transform is short, and the
@@ -457,9 +468,6 @@ impl ShtPlan {
         // contiguous for its FFT. The chunks of m write disjoint entries of every ring (zero
         // where a block of rings is past its m limit).
         let mut fm = vec![0.0; nr * c * (l_max + 1) * 2];
-        // the coefficients by order: one sequential pass over the flat index (walking it per
-        // order instead jumps ~2l values per degree, a cache miss each)
-        let by_m = MMajor::new(l_max, c, coeffs);
         // step 1: Legendre transforms, chunks of M_CHUNK columns
         let out = SharedOut {
             ptr: fm.as_mut_ptr(),
@@ -470,7 +478,7 @@ impl ShtPlan {
                 plan: self,
                 chunk,
                 out,
-                by_m: &by_m,
+                coeffs,
                 c,
             })
         };
@@ -488,9 +496,12 @@ impl ShtPlan {
     /// Step 1 of synthesis for the columns m0..m0+16, written into their entries of `out`
     /// (the Fourier coefficients [ring][channel][m][2]).
     #[inline(always)]
-    fn synth_chunk(&self, chunk: usize, out: SharedOut, by_m: &MMajor, c: usize) {
+    fn synth_chunk(&self, chunk: usize, out: SharedOut, coeffs: &[f64], c: usize) {
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(self.l_max + 1);
+        // the chunk's coefficients by order (walking the flat index per order instead jumps
+        // ~2l values per degree, a cache miss each)
+        let by_m = MMajor::new(self.l_max, c, coeffs, m0, m1);
         let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
@@ -1316,7 +1327,7 @@ struct SynthChunk<'a> {
     plan: &'a ShtPlan,
     chunk: usize,
     out: SharedOut,
-    by_m: &'a MMajor,
+    coeffs: &'a [f64],
     c: usize,
 }
 
@@ -1325,7 +1336,7 @@ impl pulp::WithSimd for SynthChunk<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.plan
-            .synth_chunk(self.chunk, self.out, self.by_m, self.c)
+            .synth_chunk(self.chunk, self.out, self.coeffs, self.c)
     }
 }
 
@@ -1473,38 +1484,45 @@ fn ring_phases(phi0: f64, l_max: usize) -> Option<Vec<Complex<f64>>> {
     Some(out)
 }
 
-/// The coefficients (n, c) regrouped by order: for each m, (c_{l,m}) and (c_{l,−m}) for
-/// l = m..=l_max as [l − m][channel], then two degrees of zeros (read by the x² table).
+/// The coefficients (n, c) of the orders m0..m1 (one chunk) regrouped by order: for each m,
+/// (c_{l,m}) and (c_{l,−m}) for l = m..=l_max as [l − m][channel], then two degrees of zeros
+/// (read by the x² table). Built by the chunk's own task in one pass over the degrees: each
+/// degree's orders ±(m0..m1) are contiguous in the flat index, so every cache line read is
+/// used whole, and the regrouped rows (16 (L+3) c values each way) stay in L2 for the
+/// columns that read them.
 struct MMajor {
+    m0: usize,
     pos: Vec<f64>,
     neg: Vec<f64>,
-    /// start of row m, m = 0..=l_max + 1
+    /// start of row m0 + i, i = 0..=m1 − m0
     offs: Vec<usize>,
 }
 
 impl MMajor {
-    fn new(l_max: usize, c: usize, coeffs: &[f64]) -> Self {
-        let mut offs = Vec::with_capacity(l_max + 2);
+    fn new(l_max: usize, c: usize, coeffs: &[f64], m0: usize, m1: usize) -> Self {
+        let mut offs = Vec::with_capacity(m1 - m0 + 1);
         let mut o = 0;
-        for m in 0..=l_max + 1 {
+        for m in m0..m1 {
             offs.push(o);
-            o += (l_max + 3).saturating_sub(m) * c;
+            o += (l_max + 3 - m) * c;
         }
+        offs.push(o);
         let (mut pos, mut neg) = (vec![0.0; o], vec![0.0; o]);
-        if c == 1 {
-            // (one channel: no loop over channels, which costs more than the copy)
-            for_tiles(l_max, |l, m| {
-                let (base, i) = (l * (l + 1), offs[m] + l - m);
-                pos[i] = coeffs[base + m];
-                neg[i] = if m > 0 { coeffs[base - m] } else { 0.0 };
-            });
-            return MMajor { pos, neg, offs };
-        }
-        for_tiles(l_max, |l, m| {
+        for l in m0..=l_max {
             let base = l * (l + 1);
-            {
-                let i = offs[m] + (l - m) * c;
-                // (element loops: copy_from_slice calls memmove, slow for one channel)
+            let mhi = m1.min(l + 1);
+            if c == 1 {
+                // (one channel: no loop over channels, which costs more than the copy)
+                for m in m0..mhi {
+                    let i = offs[m - m0] + l - m;
+                    pos[i] = coeffs[base + m];
+                    neg[i] = if m > 0 { coeffs[base - m] } else { 0.0 };
+                }
+                continue;
+            }
+            for m in m0..mhi {
+                let i = offs[m - m0] + (l - m) * c;
+                // (element loops: copy_from_slice calls memmove, slow for few channels)
                 for k in 0..c {
                     pos[i + k] = coeffs[(base + m) * c + k];
                 }
@@ -1514,31 +1532,14 @@ impl MMajor {
                     }
                 }
             }
-        });
-        MMajor { pos, neg, offs }
+        }
+        MMajor { m0, pos, neg, offs }
     }
 
     /// Row m: (positive, negative order), each [l − m][channel] for l = m..=l_max + 2.
     fn row(&self, m: usize) -> (&[f64], &[f64]) {
-        let r = self.offs[m]..self.offs[m + 1];
+        let r = self.offs[m - self.m0]..self.offs[m - self.m0 + 1];
         (&self.pos[r.clone()], &self.neg[r])
-    }
-}
-
-/// `f(l, m)` for all 0 ≤ m ≤ l ≤ l_max in tiles of 64 × 64: the flat index (rows of l) and
-/// the by-order layouts (rows of m) are then both walked 64 contiguous values at a time.
-#[inline(always)]
-fn for_tiles(l_max: usize, mut f: impl FnMut(usize, usize)) {
-    const T: usize = 64;
-    for lb in (0..=l_max).step_by(T) {
-        let le = (lb + T).min(l_max + 1);
-        for mb in (0..le).step_by(T) {
-            for l in lb..le {
-                for m in mb..(mb + T).min(l + 1) {
-                    f(l, m);
-                }
-            }
-        }
     }
 }
 
