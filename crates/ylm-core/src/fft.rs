@@ -300,6 +300,9 @@ pub(crate) struct RealFft {
     /// even n: w^k = e^{−2πik/n}, k = 0..n/2
     tw: Vec<C64>,
     scratch: usize,
+    /// whether the AVX2 split loops run (the same operations as the portable ones, so the
+    /// same bits)
+    simd: bool,
 }
 
 impl RealFft {
@@ -327,6 +330,7 @@ impl RealFft {
             inv,
             tw,
             scratch,
+            simd: split::available(),
         }
     }
 
@@ -358,7 +362,12 @@ impl RealFft {
         let z0 = z[0];
         out[0] = C64::new(z0.re + z0.im, 0.0);
         out[h] = C64::new(z0.re - z0.im, 0.0);
-        for k in 1..=h / 2 {
+        let mut k0 = 1;
+        if self.simd {
+            // SAFETY: `simd` is set only where split::available() said so.
+            k0 = unsafe { split::forward(z, &self.tw, out) };
+        }
+        for k in k0..=h / 2 {
             let (a, b) = (z[k], z[h - k].conj());
             let e = (a + b) * 0.5;
             let d = (a - b) * 0.5;
@@ -393,7 +402,12 @@ impl RealFft {
         // Z_k = E_k + i O_k, E_k = X_k + X*_{h−k}, O_k = (X_k − X*_{h−k}) / w^k (× 2 for n x)
         let (x0, xh) = (spec[0].re, spec[h].re);
         z[0] = C64::new(x0 + xh, x0 - xh);
-        for k in 1..=h / 2 {
+        let mut k0 = 1;
+        if self.simd {
+            // SAFETY: `simd` is set only where split::available() said so.
+            k0 = unsafe { split::inverse(spec, &self.tw, z) };
+        }
+        for k in k0..=h / 2 {
             let (a, b) = (spec[k], spec[h - k].conj());
             let e = a + b;
             let o = (a - b) * self.tw[k].conj();
@@ -406,6 +420,116 @@ impl RealFft {
             x[2 * j] = v.re;
             x[2 * j + 1] = v.im;
         }
+    }
+}
+
+/// The split loops of [`RealFft`] two frequencies at a time in AVX2 (k, k + 1 with
+/// h − k, h − k − 1). Products and sums in the order of the portable loop, without fused
+/// multiply-adds, so the bits are the same. Each returns the first k left to the portable
+/// loop.
+#[cfg(target_arch = "x86_64")]
+mod split {
+    use super::C64;
+    use std::arch::x86_64::*;
+
+    pub fn available() -> bool {
+        is_x86_feature_detected!("avx2")
+    }
+
+    /// [v_k, v_{k+1}] ↔ [v_{k+1}, v_k]
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn swap_halves(v: __m256d) -> __m256d {
+        _mm256_permute2f128_pd::<0x01>(v, v)
+    }
+
+    /// Forward: `out[k]` and `out[h − k]` from the complex FFT `z` (length h) and the
+    /// twiddles `tw` (w^k, k < h).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 ([`available`]).
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn forward(z: &[C64], tw: &[C64], out: &mut [C64]) -> usize {
+        let h = z.len();
+        assert!(tw.len() >= h && out.len() > h);
+        let (zp, tp, op) = (z.as_ptr() as *const f64, tw.as_ptr() as *const f64, out.as_mut_ptr() as *mut f64);
+        let im_sign = _mm256_setr_pd(0.0, -0.0, 0.0, -0.0);
+        let half = _mm256_set1_pd(0.5);
+        let mut k = 1;
+        // lanes k, k + 1 and h − k, h − k − 1 distinct: k + 1 < h − k − 1
+        while 2 * k + 2 < h {
+            // SAFETY: k + 1 < h and h − k − 1 ≥ 1 index z, tw (≥ h entries) and out (h + 1).
+            unsafe {
+                let a = _mm256_loadu_pd(zp.add(2 * k));
+                // conj(z_{h−k}), conj(z_{h−k−1})
+                let b = _mm256_xor_pd(swap_halves(_mm256_loadu_pd(zp.add(2 * (h - k - 1)))), im_sign);
+                let e = _mm256_mul_pd(_mm256_add_pd(a, b), half);
+                let d = _mm256_mul_pd(_mm256_sub_pd(a, b), half);
+                // o = (d.im, −d.re)
+                let o = _mm256_xor_pd(_mm256_permute_pd::<0b0101>(d), im_sign);
+                let t = _mm256_loadu_pd(tp.add(2 * k));
+                let (tre, tim) = (_mm256_movedup_pd(t), _mm256_permute_pd::<0b1111>(t));
+                // w o = (t.re o.re − t.im o.im, t.re o.im + t.im o.re)
+                let p1 = _mm256_mul_pd(tre, o);
+                let p2 = _mm256_mul_pd(tim, _mm256_permute_pd::<0b0101>(o));
+                let wo = _mm256_addsub_pd(p1, p2);
+                _mm256_storeu_pd(op.add(2 * k), _mm256_add_pd(e, wo));
+                // out_{h−k} = conj(e − w o)
+                let back = _mm256_xor_pd(_mm256_sub_pd(e, wo), im_sign);
+                _mm256_storeu_pd(op.add(2 * (h - k - 1)), swap_halves(back));
+            }
+            k += 2;
+        }
+        k
+    }
+
+    /// Inverse: `z[k]` and `z[h − k]` from the half spectrum `spec` (h + 1) and `tw`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 ([`available`]).
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn inverse(spec: &[C64], tw: &[C64], z: &mut [C64]) -> usize {
+        let h = z.len();
+        assert!(tw.len() >= h && spec.len() > h);
+        let (sp, tp, zp) = (spec.as_ptr() as *const f64, tw.as_ptr() as *const f64, z.as_mut_ptr() as *mut f64);
+        let im_sign = _mm256_setr_pd(0.0, -0.0, 0.0, -0.0);
+        let mut k = 1;
+        while 2 * k + 2 < h {
+            // SAFETY: k + 1 < h and h − k − 1 ≥ 1 index spec (h + 1), tw (≥ h) and z (h).
+            unsafe {
+                let a = _mm256_loadu_pd(sp.add(2 * k));
+                let b = _mm256_xor_pd(swap_halves(_mm256_loadu_pd(sp.add(2 * (h - k - 1)))), im_sign);
+                let e = _mm256_add_pd(a, b);
+                let d = _mm256_sub_pd(a, b);
+                // o = d · conj(w) = (d.re t.re + d.im t.im, d.im t.re − d.re t.im)
+                let t = _mm256_loadu_pd(tp.add(2 * k));
+                let (tre, tim) = (_mm256_movedup_pd(t), _mm256_permute_pd::<0b1111>(t));
+                let p1 = _mm256_mul_pd(d, tre);
+                let p2 = _mm256_mul_pd(_mm256_permute_pd::<0b0101>(d), tim);
+                let o = _mm256_add_pd(p1, _mm256_xor_pd(p2, im_sign));
+                let os = _mm256_permute_pd::<0b0101>(o);
+                // z_k = (e.re − o.im, e.im + o.re), z_{h−k} = (e.re + o.im, o.re − e.im)
+                _mm256_storeu_pd(zp.add(2 * k), _mm256_addsub_pd(e, os));
+                let back = _mm256_add_pd(_mm256_xor_pd(e, im_sign), os);
+                _mm256_storeu_pd(zp.add(2 * (h - k - 1)), swap_halves(back));
+            }
+            k += 2;
+        }
+        k
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod split {
+    use super::C64;
+    pub fn available() -> bool {
+        false
+    }
+    pub unsafe fn forward(_: &[C64], _: &[C64], _: &mut [C64]) -> usize {
+        unreachable!()
+    }
+    pub unsafe fn inverse(_: &[C64], _: &[C64], _: &mut [C64]) -> usize {
+        unreachable!()
     }
 }
 
@@ -508,6 +632,32 @@ mod tests {
                 .fold(0.0, f64::max)
                 / scale;
             assert!(e < 1e-13, "inverse n {n}: {e:e}");
+        }
+    }
+
+    /// The AVX2 split loops and the portable ones give the same bits, for lengths whose
+    /// halves are even and odd, short and long.
+    #[test]
+    fn simd_split_loops_change_no_bit() {
+        if !split::available() {
+            return;
+        }
+        let mut planner = Planner::new();
+        for n in [2usize, 4, 6, 8, 10, 12, 14, 130, 132, 514, 2050] {
+            let mut f = RealFft::new(n, &mut planner);
+            let mut scratch = vec![C64::new(0.0, 0.0); f.scratch_len()];
+            let x = data(n, 5 + n as u64);
+            let mut spec = [vec![C64::new(0.0, 0.0); n / 2 + 1], vec![C64::new(0.0, 0.0); n / 2 + 1]];
+            let mut back = [vec![0.0; n], vec![0.0; n]];
+            for (i, simd) in [true, false].into_iter().enumerate() {
+                f.simd = simd;
+                f.forward(&x, &mut spec[i], &mut scratch);
+                f.inverse(&spec[0], &mut back[i], &mut scratch);
+            }
+            let bits = |v: &[C64]| v.iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect::<Vec<_>>();
+            assert_eq!(bits(&spec[0]), bits(&spec[1]), "forward n {n}");
+            let b = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(b(&back[0]), b(&back[1]), "inverse n {n}");
         }
     }
 }
