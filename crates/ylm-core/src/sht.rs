@@ -613,17 +613,11 @@ impl ShtPlan {
                     let (or, oi) = (z[w] * a[2][w], z[w] * a[3][w]);
                     let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
                     // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
-                    unsafe {
-                        fm.write(n, a[0][w] + or);
-                        fm.write(n + 1, a[1][w] + oi);
-                    }
+                    unsafe { fm.write2(n, a[0][w] + or, a[1][w] + oi) };
                     if let Some(sr) = pair.south {
                         let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
                         // SAFETY: as above.
-                        unsafe {
-                            fm.write(o, a[0][w] - or);
-                            fm.write(o + 1, a[1][w] - oi);
-                        }
+                        unsafe { fm.write2(o, a[0][w] - or, a[1][w] - oi) };
                     }
                 }
             }
@@ -663,17 +657,11 @@ impl ShtPlan {
                     let ch = ch0 + g;
                     let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
                     // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
-                    unsafe {
-                        fm.write(n, a[0][w] + a[2][w]);
-                        fm.write(n + 1, a[1][w] + a[3][w]);
-                    }
+                    unsafe { fm.write2(n, a[0][w] + a[2][w], a[1][w] + a[3][w]) };
                     if let Some(sr) = pair.south {
                         let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
                         // SAFETY: as above.
-                        unsafe {
-                            fm.write(o, a[0][w] - a[2][w]);
-                            fm.write(o + 1, a[1][w] - a[3][w]);
-                        }
+                        unsafe { fm.write2(o, a[0][w] - a[2][w], a[1][w] - a[3][w]) };
                     }
                 }
             }
@@ -1382,6 +1370,20 @@ impl SharedOut {
         // SAFETY: in bounds (asserted); exclusive by the caller's contract.
         unsafe { *self.ptr.add(i) = v };
     }
+
+    /// Entries i and i + 1.
+    ///
+    /// # Safety
+    /// As [`Self::write`], for both.
+    #[inline(always)]
+    unsafe fn write2(self, i: usize, a: f64, b: f64) {
+        assert!(i + 1 < self.len);
+        // SAFETY: in bounds (asserted); exclusive by the caller's contract.
+        unsafe {
+            *self.ptr.add(i) = a;
+            *self.ptr.add(i + 1) = b;
+        }
+    }
 }
 
 /// `f(i, chunk)` over consecutive chunks of `len` values: on the calling thread for one
@@ -1424,9 +1426,8 @@ fn ring_spectrum(f: &[f64], phases: Option<&[Complex<f64>]>, n: usize, spec: &mu
         spec[0] = Complex::new(term(0).re, 0.0);
         match phases {
             None => {
-                for (m, s) in spec[1..=l_max].iter_mut().enumerate() {
-                    let m = m + 1;
-                    *s = Complex::new(f[2 * m] * 0.5, -f[2 * m + 1] * 0.5);
+                for (s, x) in spec[1..=l_max].iter_mut().zip(f[2..].chunks_exact(2)) {
+                    *s = Complex::new(x[0] * 0.5, -x[1] * 0.5);
                 }
             }
             Some(_) => {
