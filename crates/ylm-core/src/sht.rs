@@ -1512,6 +1512,13 @@ impl MMajor {
         for l in m0..=l_max {
             let base = l * (l + 1);
             let mhi = m1.min(l + 1);
+            // the degrees are ~2l values apart, past the hardware prefetchers' reach: fetch
+            // the orders ±m0 of degree l + 8 ahead (a hint only; no effect on the values)
+            let ahead = base + 16 * l + 72;
+            for d in [0, 8, 15] {
+                prefetch(coeffs, (ahead + m0 + d) * c);
+                prefetch(coeffs, (ahead - (m0 + d).min(l + 8)) * c);
+            }
             if c == 1 {
                 // (one channel: no loop over channels, which costs more than the copy)
                 for m in m0..mhi {
@@ -1542,6 +1549,21 @@ impl MMajor {
         let r = self.offs[m - self.m0]..self.offs[m - self.m0 + 1];
         (&self.pos[r.clone()], &self.neg[r])
     }
+}
+
+/// A hint to fetch the cache line of `v[i]` (nothing where i is out of range or the target
+/// has no prefetch instruction).
+#[inline(always)]
+fn prefetch(v: &[f64], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if i < v.len() {
+        // SAFETY: prefetching an in-bounds address has no effect on memory.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(v.as_ptr().add(i).cast())
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (v, i);
 }
 
 /// Fixed-order sum of four lanes, identical for every call.
