@@ -187,6 +187,22 @@ class TestIdentities:
         assert np.array_equal(plan.analysis(f, threads=1), plan.analysis(f, threads=3))
         assert np.array_equal(plan.synthesis(c, threads=1), plan.synthesis(c, threads=2))
 
+    @pytest.mark.parametrize("make", [lambda L: yg.gauss_legendre(L), lambda L: yg.equiangular(2 * L + 2, 2 * L + 2, "dh")])
+    def test_precomputed_table_matches_the_recurrence(self, make):
+        # a reused plan reads a table of P̄_l^m at small l_max, a one-shot plan runs the
+        # recurrence: the same transforms to rounding (1e-13: ~L terms of size ≤ 1 per sum),
+        # both exact round trips, and the table's plan the same bits for any thread count
+        L = 40
+        g = make(L)
+        c = rand_coeffs(L, 2, seed=5)
+        held, once = ylm.ShtPlan(g, L), ylm.ShtPlan(g, L, precompute=False)
+        f = held.synthesis(c)
+        assert rel(f, once.synthesis(c)) < 1e-13
+        assert rel(held.analysis(f), once.analysis(f)) < 1e-13
+        assert rel(held.analysis(f), c) < RT_TOL
+        assert np.array_equal(held.synthesis(c, threads=1), held.synthesis(c, threads=2))
+        assert np.array_equal(held.analysis(f, threads=1), held.analysis(f, threads=2))
+
     def test_point_synthesis_matches_sh_eval(self):
         L = 10
         c = rand_coeffs(L, seed=4)

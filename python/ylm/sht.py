@@ -100,15 +100,20 @@ class ShtPlan:
     l_max : int
     cs_phase : bool, default True
         Condon–Shortley phase (docs/CONVENTIONS.md).
+    precompute : bool, default True
+        At small l_max (the table of P̄_l^m fits 8 MB: l_max ≲ 150 on Gauss–Legendre), hold
+        that table: it costs a few transforms to build and makes every transform faster.
+        False skips it, for a plan used once (what ``ylm.synthesis`` and ``ylm.analysis``
+        do); the results agree to rounding.
     """
 
-    def __init__(self, grid: RingGrid, l_max: int, *, cs_phase: bool = True) -> None:
+    def __init__(self, grid: RingGrid, l_max: int, *, cs_phase: bool = True, precompute: bool = True) -> None:
         if not isinstance(grid, RingGrid):
             raise ArgumentError(f"grid: ShtPlan needs a ring grid (ylm.grid.*), got {type(grid).__name__}")
         self.grid = grid
         self.l_max = _check_l_max(l_max)
         self.cs_phase = bool(cs_phase)
-        self._p = _native.ShtPlan(grid._g, self.l_max, self.cs_phase)
+        self._p = _native.ShtPlan(grid._g, self.l_max, self.cs_phase, bool(precompute))
 
     @property
     def n(self) -> int:
@@ -169,7 +174,7 @@ def synthesis(coeffs: Any, grid: Any, *, cs_phase: bool = True, threads: Optiona
     c, flat, dt = _coeffs2(coeffs)
     l_max = _l_max_of(c.shape[0])
     if isinstance(grid, RingGrid):
-        return ShtPlan(grid, l_max, cs_phase=cs_phase).synthesis(coeffs if not flat else c[:, 0], threads=threads)
+        return ShtPlan(grid, l_max, cs_phase=cs_phase, precompute=False).synthesis(coeffs if not flat else c[:, 0], threads=threads)
     d, _, _ = _directions(grid)
     out = SphericalHarmonics(l_max, cs_phase=cs_phase).synthesis(c, d, threads=threads)
     return (out[:, 0] if flat else out).astype(dt, copy=False)
@@ -186,7 +191,7 @@ def analysis(values: Any, grid: Grid, l_max: int, *, cs_phase: bool = True, thre
     """
     l_max = _check_l_max(l_max)
     if isinstance(grid, RingGrid):
-        return ShtPlan(grid, l_max, cs_phase=cs_phase).analysis(values, threads=threads)
+        return ShtPlan(grid, l_max, cs_phase=cs_phase, precompute=False).analysis(values, threads=threads)
     if not isinstance(grid, PointSet):
         raise ArgumentError(f"grid: expected a RingGrid or PointSet, got {type(grid).__name__}")
     v, flat, dt = _samples2(values, grid.shape)
@@ -198,7 +203,7 @@ def adjoint_synthesis(values: Any, grid: Grid, l_max: int, *, cs_phase: bool = T
     """The transpose of :func:`synthesis`: c_lm = Σ f y_lm over the samples (no weights)."""
     l_max = _check_l_max(l_max)
     if isinstance(grid, RingGrid):
-        return ShtPlan(grid, l_max, cs_phase=cs_phase).adjoint_synthesis(values, threads=threads)
+        return ShtPlan(grid, l_max, cs_phase=cs_phase, precompute=False).adjoint_synthesis(values, threads=threads)
     if not isinstance(grid, PointSet):
         raise ArgumentError(f"grid: expected a RingGrid or PointSet, got {type(grid).__name__}")
     v, flat, dt = _samples2(values, grid.shape)

@@ -52,7 +52,7 @@ pub fn tonemap(values: &[f64], channels: usize, exposure: f64) -> Vec<u8> {
 /// Σ c y on the (H, W) lat-long grid of the previews: (H, W, C) f64.
 pub fn reconstruct(coeffs: &[f64], l_max: usize, channels: usize, cs_phase: bool, size: (usize, usize)) -> Result<Vec<f64>, String> {
     let (w, h) = size;
-    let plan = ShtPlan::new(RingGrid::equirect(h, w).map_err(|e| e.to_string())?, l_max, cs_phase).map_err(|e| e.to_string())?;
+    let plan = ShtPlan::one_shot(RingGrid::equirect(h, w).map_err(|e| e.to_string())?, l_max, cs_phase).map_err(|e| e.to_string())?;
     let mut out = vec![0.0; w * h * channels];
     plan.synthesis(coeffs, &mut out, channels, Threads::All).map_err(|e| e.to_string())?;
     Ok(out)

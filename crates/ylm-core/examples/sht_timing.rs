@@ -29,7 +29,9 @@ fn main() {
         } else {
             RingGrid::gauss_legendre(l_max + 1, 2 * l_max + 2).unwrap()
         };
+        let t = Instant::now();
         let plan = ShtPlan::new(grid, l_max, true).unwrap();
+        let t_plan = t.elapsed().as_secs_f64() * 1e3;
         let n = plan.n_coeffs();
         let mut s = 1u64;
         let coeffs: Vec<f64> = (0..n)
@@ -73,7 +75,7 @@ fn main() {
             ta.push(0.0);
         }
         println!(
-            "l_max {l_max:5}: synthesis {:9.3} ms  analysis {:9.3} ms  round trip {err:.2e}",
+            "l_max {l_max:5}: synthesis {:9.3} ms  analysis {:9.3} ms  round trip {err:.2e}  plan {t_plan:.3} ms",
             median(ts),
             median(ta)
         );

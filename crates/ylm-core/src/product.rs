@@ -450,7 +450,7 @@ pub fn product_grid(
     let l_top = l_a.max(l_b).max(l_out);
     let grid = RingGrid::gauss_legendre(d / 2 + 1, d + 1)?;
     let n_s = grid.n_samples();
-    let plan = ShtPlan::new(grid, l_top, cs_phase)?;
+    let plan = ShtPlan::one_shot(grid, l_top, cs_phase)?;
     let n_top = count(l_top);
     // zero-padded copies at the plan's l_max (the (n, C) layout puts degree l_a's rows first)
     let pad = |x: &[f64]| {

@@ -57,7 +57,7 @@
 //!
 //! # Small l_max: a table of $\bar P_l^m$
 //!
-//! Where all the values $s_m\bar P_l^m(z_p)$ fit `PLM_TABLE_BYTES` (to l_max ≈ 68 on
+//! Where all the values $s_m\bar P_l^m(z_p)$ fit `PLM_TABLE_BYTES` (to l_max ≈ 150 on
 //! Gauss–Legendre), the plan holds them and step 1 is a product with the table instead: per
 //! block of ring pairs, synthesis sums the even and the odd degrees l − m apart (north =
 //! even + odd, south = even − odd) and analysis sums north + south against the even degrees
@@ -76,7 +76,7 @@
 
 use crate::error::{CoreError, Result};
 use crate::grid::RingGrid;
-use crate::legendre::{qmm_seeds, scaled_column, Scaled, SqrtTables};
+use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
 use crate::fft::{Planner, RealFft};
@@ -131,11 +131,13 @@ pub struct ShtPlan {
 const COLUMN_TABLE_BYTES: usize = 16 << 20;
 
 /// Most bytes of Legendre values a plan keeps: W · 8 · (L+1)(L+2)/2 per block of W ring
-/// pairs, up to l_max ≈ 68 on Gauss–Legendre. There a transform is short, and the
+/// pairs, up to l_max ≈ 150 on Gauss–Legendre and ≈ 125 on Driscoll–Healy. There the
 /// recurrence's fixed costs per column and block (seeds, coefficient tables, the scaled
-/// phase) cost more than its arithmetic. A table read costs two FMAs per degree and block
-/// half where the recurrence costs three, and one table this size stays in L2.
-const PLM_TABLE_BYTES: usize = 768 << 10;
+/// phase) cost more than its arithmetic; a table read costs two FMAs per degree and block
+/// half where the recurrence costs three. Measured on a Zen 4 with 1 MB of L2 and 32 MB of
+/// L3 (bench/RESULTS.md, session 21): the table was faster up to 8 MB (−10 to −40 %) and
+/// slower at 14 MB.
+const PLM_TABLE_BYTES: usize = 8 << 20;
 
 impl std::fmt::Debug for ShtPlan {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -158,11 +160,27 @@ fn mlim(l_max: usize, rho: f64) -> usize {
 }
 
 impl ShtPlan {
-    /// Build the tables for `grid` and `l_max` (cost O(L·rings)).
+    /// Build the tables for `grid` and `l_max`, for repeated transforms: where it fits
+    /// `PLM_TABLE_BYTES` this includes the table of $\bar P_l^m$ (module docs), which costs
+    /// a few transforms to build and makes each transform faster. For a single transform
+    /// use [`Self::one_shot`]; the two give the same values to rounding (not the same bits).
     ///
     /// # Errors
     /// [`CoreError::LMaxOutOfRange`] above [`crate::MAX_L_MAX`].
     pub fn new(grid: RingGrid, l_max: usize, cs_phase: bool) -> Result<Self> {
+        Self::build(grid, l_max, cs_phase, true)
+    }
+
+    /// A plan for one or two transforms: the tables of [`Self::new`] without the table of
+    /// $\bar P_l^m$ (cost O(L·rings)).
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn one_shot(grid: RingGrid, l_max: usize, cs_phase: bool) -> Result<Self> {
+        Self::build(grid, l_max, cs_phase, false)
+    }
+
+    fn build(grid: RingGrid, l_max: usize, cs_phase: bool, table: bool) -> Result<Self> {
         crate::sh::check_l_max(l_max as i64)?;
         // pair rings at θ and π − θ with the same n_phi
         let mut order: Vec<usize> = (0..grid.n_rings()).collect();
@@ -272,20 +290,35 @@ impl ShtPlan {
                 })
                 .collect();
         }
-        plan.plm_table(&qmm);
+        if table {
+            plan.plm_table();
+        }
         Ok(plan)
     }
 
-    /// Fills `plm` and `plm_offs` where the table fits [`PLM_TABLE_BYTES`]. The seeds
-    /// $\bar P_m^m$ are walked in m exactly as the checkpoints are, and each column runs the
-    /// scaled three-term recurrence in l (legendre.rs `scaled_column`).
-    fn plm_table(&mut self, qmm: &[f64]) {
+    /// Fills `plm` and `plm_offs` where the table fits [`PLM_TABLE_BYTES`], by the same x²
+    /// recurrence as the transforms (seeds, scaled phase and all), on W pairs at once:
+    /// with $O_k = D_k\lambda_k$, $\bar P_{m+2k+1} = z O_k$ and
+    /// $\bar P_{m+2k} = \epsilon_{m+2k+1}O_k + \epsilon_{m+2k}O_{k-1}$ (module docs). So a plan
+    /// costs about one transform more, and values below 2^-150 are zero as in the recurrence.
+    fn plm_table(&mut self) {
         let (l_max, np) = (self.l_max, self.pairs.len());
-        let nb = np.div_ceil(W);
-        let n_values = nb * W * (l_max + 1) * (l_max + 2) / 2;
+        let n_values = np.div_ceil(W) * W * (l_max + 1) * (l_max + 2) / 2;
         if n_values * 8 > PLM_TABLE_BYTES {
             return;
         }
+        // (compiled for the machine's SIMD level, as the transforms: FMA instructions rather
+        // than calls to the libm fma)
+        let (vals, offs) = pulp::Arch::new().dispatch(PlmBuild { plan: self });
+        self.plm = vals;
+        self.plm_offs = offs;
+    }
+
+    /// The body of [`Self::plm_table`]: (values, column offsets).
+    #[inline(always)]
+    fn plm_values(&self) -> (Vec<f64>, Vec<usize>) {
+        let (l_max, np) = (self.l_max, self.pairs.len());
+        let nb = np.div_ceil(W);
         let mut offs = Vec::with_capacity(l_max + 2);
         let mut o = 0;
         for m in 0..=l_max {
@@ -294,23 +327,42 @@ impl ShtPlan {
         }
         offs.push(o);
         let mut vals = vec![0.0; o];
-        let mut col = vec![0.0; l_max + 1];
-        for p in 0..np {
-            let mut seed = Scaled::new(qmm[0]);
-            for m in 0..=l_max {
-                if m > 0 {
-                    seed.mul(self.rho[p] * self.seed_ratio[m]);
-                }
-                scaled_column(m, l_max, self.z[p], seed, &self.sq, &mut col);
-                let (len, s) = (l_max + 1 - m, self.scale(m));
-                let base = offs[m] + (p / W) * len * W + p % W;
-                for j in 0..len {
-                    vals[base + j * W] = s * col[m + j];
+        let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; nb];
+        let mut scratch = Column::default();
+        for m in 0..=l_max {
+            let col = self.column_of(m, &mut scratch);
+            let (len, s, lam0) = (l_max + 1 - m, self.scale(m), self.sq.sq[2 * m + 3]);
+            for (bi, sd) in seeds.iter_mut().enumerate() {
+                self.advance_seeds(sd, bi * W, m);
+                let (z, t) = self.lanes_zt(bi * W);
+                let out = &mut vals[offs[m] + bi * len * W..][..len * W];
+                // degrees m + 2k and m + 2k + 1 from λ_k and λ_{k−1}
+                let start = if sd.iter().all(|v| v.exp == 0) {
+                    Some((0, sd.map(|v| v.mant * lam0), [0.0; W]))
+                } else {
+                    // λ_{k−1} as last visited; zero where step k − 1 was skipped (no lane
+                    // representable there)
+                    let mut last: Option<(usize, [f64; W])> = None;
+                    scaled_phase(&col.rec, &t, sd, lam0, col.kmax, |k, v| {
+                        let prev = match last {
+                            Some((kp, p)) if kp + 1 == k => p,
+                            _ => [0.0; W],
+                        };
+                        plm_put(out, col, s, &z, k, v, &prev);
+                        last = Some((k, *v));
+                    })
+                };
+                if let Some((k0, mut l0, mut l1)) = start {
+                    for k in k0..=col.kmax {
+                        plm_put(out, col, s, &z, k, &l0, &l1);
+                        if k < col.kmax {
+                            step(col.rec[k], &t, &mut l0, &mut l1);
+                        }
+                    }
                 }
             }
         }
-        self.plm = vals;
-        self.plm_offs = offs;
+        (vals, offs)
     }
 
     /// Column m of the Legendre table, [block][l − m][lane] (empty without a table).
@@ -1159,6 +1211,27 @@ fn anal_table_kernel<const CG: usize>(
     }
 }
 
+/// Degrees m + 2k and m + 2k + 1 of one block's table column `out` ([l − m][lane]) from
+/// λ_k and λ_{k−1}: $s_m\bar P_{m+2k} = s_m(\epsilon_{m+2k+1}D_k\lambda_k +
+/// \epsilon_{m+2k}D_{k-1}\lambda_{k-1})$ and $s_m\bar P_{m+2k+1} = s_m z D_k\lambda_k$.
+#[inline(always)]
+fn plm_put(out: &mut [f64], col: &Column, s: f64, z: &[f64; W], k: usize, lam: &[f64; W], prev: &[f64; W]) {
+    let j = 2 * k;
+    let (dk, dp) = (col.d[k], if k > 0 { col.d[k - 1] } else { 0.0 });
+    let (e1, e0) = (col.eps[j + 1], col.eps[j]);
+    let ok: [f64; W] = std::array::from_fn(|w| dk * lam[w]);
+    let even: &mut [f64; W] = (&mut out[j * W..(j + 1) * W]).try_into().unwrap();
+    for w in 0..W {
+        even[w] = s * (e1 * ok[w] + e0 * (dp * prev[w]));
+    }
+    if (j + 2) * W <= out.len() {
+        let odd: &mut [f64; W] = (&mut out[(j + 1) * W..(j + 2) * W]).try_into().unwrap();
+        for w in 0..W {
+            odd[w] = s * (z[w] * ok[w]);
+        }
+    }
+}
+
 /// Tables of one column m for the x² recurrence, reused across blocks and channels.
 #[derive(Debug, Default)]
 struct Column {
@@ -1325,6 +1398,18 @@ impl pulp::WithSimd for SynthChunk<'_> {
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.plan
             .synth_chunk(self.chunk, self.out, self.coeffs, self.c)
+    }
+}
+
+struct PlmBuild<'a> {
+    plan: &'a ShtPlan,
+}
+
+impl pulp::WithSimd for PlmBuild<'_> {
+    type Output = (Vec<f64>, Vec<usize>);
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        self.plan.plm_values()
     }
 }
 
@@ -1941,6 +2026,21 @@ mod tests {
         for (grid, l_max) in grids {
             let mut plan = ShtPlan::new(grid, l_max, true).unwrap();
             assert!(!plan.plm.is_empty(), "l_max {l_max} is within PLM_TABLE_BYTES");
+            // the table against legendre.rs's three-term recurrence in l (another algorithm):
+            // 1e-12 absolute, as |P̄| ≤ √((2l+1)/4π) < 2.3 here and the two recurrences round
+            // differently, by ~l² ε near the poles where P̄ is steepest in z (seen: 1.1e-13)
+            for m in [0, 1, 7, l_max / 2, l_max] {
+                let len = l_max + 1 - m;
+                for (p, pair) in plan.pairs.iter().enumerate() {
+                    let want = crate::legendre::plm_column(m, l_max, &[plan.grid.theta[pair.north]]);
+                    for j in 0..len {
+                        let got = plan.plm[plan.plm_offs[m] + (p / W) * len * W + j * W + p % W];
+                        let w = plan.scale(m) * want[j];
+                        assert!((got - w).abs() < 1e-12, "m {m}, l {}, pair {p}: {got} vs {w}", m + j);
+                    }
+                }
+            }
+            assert!(ShtPlan::one_shot(plan.grid.clone(), l_max, true).unwrap().plm.is_empty());
             let simd = plan.simd;
             for c in [1, 3] {
                 let coeffs = data(plan.n_coeffs() * c, 13);

@@ -119,10 +119,17 @@ pub struct ShtPlan {
 #[pymethods]
 impl ShtPlan {
     #[new]
-    fn new(py: Python<'_>, grid: &Grid, l_max: i64, cs_phase: bool) -> PyResult<Self> {
+    #[pyo3(signature = (grid, l_max, cs_phase, precompute=true))]
+    fn new(py: Python<'_>, grid: &Grid, l_max: i64, cs_phase: bool, precompute: bool) -> PyResult<Self> {
         let l = ylm_core::sh::check_l_max(l_max).map_err(|e| crate::errors::to_py(py, e))?;
         let g = (*grid.inner).clone();
-        let p = compute(py, move || ylm_core::sht::ShtPlan::new(g, l, cs_phase))?;
+        let p = compute(py, move || {
+            if precompute {
+                ylm_core::sht::ShtPlan::new(g, l, cs_phase)
+            } else {
+                ylm_core::sht::ShtPlan::one_shot(g, l, cs_phase)
+            }
+        })?;
         Ok(ShtPlan { inner: Arc::new(p) })
     }
     #[getter]

@@ -476,7 +476,7 @@ pub fn project<T: latlong::Pixel>(
         // high degree: the ring transform at row centres (exact band weights), with the
         // φ integral over each pixel made exact by the sinc factor per m
         let samples = (0..pixels.len()).map(value).collect::<Result<Vec<f64>>>()?;
-        let plan = ShtPlan::new(RingGrid::equirect(height, width)?, l_max, cs_phase)?;
+        let plan = ShtPlan::one_shot(RingGrid::equirect(height, width)?, l_max, cs_phase)?;
         let mut out = vec![0.0; n * channels];
         plan.analysis(&samples, &mut out, channels, threads)?;
         let dphi = 2.0 * std::f64::consts::PI / width as f64;
