@@ -162,7 +162,7 @@ fn mlim(l_max: usize, rho: f64) -> usize {
 impl ShtPlan {
     /// Build the tables for `grid` and `l_max`, for repeated transforms: where it fits
     /// `PLM_TABLE_BYTES` this includes the table of $\bar P_l^m$ (module docs), which costs
-    /// a few transforms to build and makes each transform faster. For a single transform
+    /// about 5–10 transforms to build and makes each transform faster. For a single transform
     /// use [`Self::one_shot`]; the two give the same values to rounding (not the same bits).
     ///
     /// # Errors
@@ -299,8 +299,9 @@ impl ShtPlan {
     /// Fills `plm` and `plm_offs` where the table fits [`PLM_TABLE_BYTES`], by the same x²
     /// recurrence as the transforms (seeds, scaled phase and all), on W pairs at once:
     /// with $O_k = D_k\lambda_k$, $\bar P_{m+2k+1} = z O_k$ and
-    /// $\bar P_{m+2k} = \epsilon_{m+2k+1}O_k + \epsilon_{m+2k}O_{k-1}$ (module docs). So a plan
-    /// costs about one transform more, and values below 2^-150 are zero as in the recurrence.
+    /// $\bar P_{m+2k} = \epsilon_{m+2k+1}O_k + \epsilon_{m+2k}O_{k-1}$ (module docs). Values below
+    /// 2^-150 are zero, as in the recurrence. It costs a plan about 5–10 transforms
+    /// (measured at l_max 64–150: the table's writes and page faults, not its arithmetic).
     fn plm_table(&mut self) {
         let (l_max, np) = (self.l_max, self.pairs.len());
         let n_values = np.div_ceil(W) * W * (l_max + 1) * (l_max + 2) / 2;
