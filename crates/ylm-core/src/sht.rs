@@ -301,7 +301,7 @@ impl ShtPlan {
     /// with $O_k = D_k\lambda_k$, $\bar P_{m+2k+1} = z O_k$ and
     /// $\bar P_{m+2k} = \epsilon_{m+2k+1}O_k + \epsilon_{m+2k}O_{k-1}$ (module docs). Values below
     /// 2^-150 are zero, as in the recurrence. It costs a plan about 5–10 transforms
-    /// (measured at l_max 64–150: the table's writes and page faults, not its arithmetic).
+    /// (measured at l_max 64–150).
     fn plm_table(&mut self) {
         let (l_max, np) = (self.l_max, self.pairs.len());
         let n_values = np.div_ceil(W) * W * (l_max + 1) * (l_max + 2) / 2;
