@@ -49,6 +49,7 @@ class RingGrid:
 
     def __init__(self, native: Any) -> None:
         self._g = native
+        self._shape: Optional[tuple[int, ...]] = None
 
     @property
     def kind(self) -> str:
@@ -101,10 +102,11 @@ class RingGrid:
     @property
     def shape(self) -> tuple[int, ...]:
         """Shape of the samples: (n_rings, n_phi), or (n_samples,) for HEALPix."""
-        n = self.n_phi
-        if np.all(n == n[0]):
-            return (self.n_rings, int(n[0]))
-        return (self.size,)
+        # computed once (the grid is immutable): transforms read it on every call
+        if self._shape is None:
+            n = self.n_phi
+            self._shape = (self.n_rings, int(n[0])) if np.all(n == n[0]) else (self.size,)
+        return self._shape
 
     @property
     def exact_l_max(self) -> Optional[int]:
