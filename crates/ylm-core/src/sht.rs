@@ -640,15 +640,9 @@ impl ShtPlan {
             let start = if sd.iter().all(|s| s.exp == 0) {
                 Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
             } else {
-                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, |k, v| {
-                    for (a, cf) in acc.iter_mut().zip(&coef[k]) {
-                        for q in 0..4 {
-                            for w in 0..W {
-                                a[q][w] += v[w] * cf[q];
-                            }
-                        }
-                    }
-                })
+                // (the body in an inline(always) function, so that it is compiled into this
+                // SIMD context rather than as a closure without its target features)
+                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, #[inline(always)] |k, v| synth_visit::<CG>(&mut acc, &coef[k], v))
             };
             if let Some((k0, l0, l1)) = start {
                 if self.simd {
@@ -1058,16 +1052,8 @@ impl ShtPlan {
             let start = if sd.iter().all(|s| s.exp == 0) {
                 Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
             } else {
-                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, |k, v| {
-                    // (plain products: a closure does not inherit the FMA target feature)
-                    for (p, xg) in part[k].iter_mut().zip(&x) {
-                        for q in 0..4 {
-                            for j in 0..4 {
-                                p[q][j] += v[j] * xg[q][j] + v[j + 4] * xg[q][j + 4];
-                            }
-                        }
-                    }
-                })
+                // (as in synthesis: the body inlined into this SIMD context)
+                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, #[inline(always)] |k, v| anal_visit::<CG>(&mut part[k], &x, v))
             };
             if let Some((k0, l0, l1)) = start {
                 if self.simd {
@@ -1207,6 +1193,33 @@ fn anal_table_kernel<const CG: usize>(
                 for i in 0..4 {
                     pg[h][i] = p[i + 4].mul_add(xg[q + h][i + 4], p[i].mul_add(xg[q + h][i], pg[h][i]));
                 }
+            }
+        }
+    }
+}
+
+/// The scaled phase's synthesis sums: `acc[ch][q] += λ coef[ch][q]` (λ masked: zero on the
+/// lanes still below 2^-150). Plain products and sums, not fused: the same bits from the
+/// AVX2 and the portable paths, which both run it.
+#[inline(always)]
+fn synth_visit<const CG: usize>(acc: &mut [[[f64; W]; 4]; CG], coef: &[[f64; 4]; CG], v: &[f64; W]) {
+    for (a, cf) in acc.iter_mut().zip(coef) {
+        for q in 0..4 {
+            for w in 0..W {
+                a[q][w] += v[w] * cf[q];
+            }
+        }
+    }
+}
+
+/// The scaled phase's analysis sums into the four-lane partials (plain products, as
+/// [`synth_visit`]).
+#[inline(always)]
+fn anal_visit<const CG: usize>(part: &mut [[[f64; 4]; 4]; CG], x: &[[[f64; W]; 4]; CG], v: &[f64; W]) {
+    for (p, xg) in part.iter_mut().zip(x) {
+        for q in 0..4 {
+            for j in 0..4 {
+                p[q][j] += v[j] * xg[q][j] + v[j + 4] * xg[q][j + 4];
             }
         }
     }
