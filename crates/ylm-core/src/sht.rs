@@ -715,6 +715,41 @@ impl ShtPlan {
         }
     }
 
+    /// Analysis inputs of the pairs `b0..b1` at order m for the channels ch0..ch0+CG, from
+    /// `g` (rows of `per_r` per ring), as [channel][q][lane]: q = 0, 1 north + south (re,
+    /// im), q = 2, 3 `odd` · (north − south).
+    #[inline(always)]
+    fn block_inputs<const CG: usize>(
+        &self,
+        (b0, b1): (usize, usize),
+        m: usize,
+        ch0: usize,
+        c: usize,
+        (g, per_r): (&[f64], usize),
+        odd: &[f64; W],
+    ) -> [[[f64; W]; 4]; CG] {
+        let mut x = [[[0.0f64; W]; 4]; CG];
+        for w in 0..b1 - b0 {
+            let pair = self.pairs[b0 + w];
+            for (gi, xg) in x.iter_mut().enumerate() {
+                let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
+                let (nre, nim) = (g[o], g[o + 1]);
+                let (sre, sim) = match pair.south {
+                    Some(s) => {
+                        let o = s * per_r + (m * c + ch0 + gi) * 2;
+                        (g[o], g[o + 1])
+                    }
+                    None => (0.0, 0.0),
+                };
+                xg[0][w] = nre + sre;
+                xg[1][w] = nim + sim;
+                xg[2][w] = odd[w] * (nre - sre);
+                xg[3][w] = odd[w] * (nim - sim);
+            }
+        }
+        x
+    }
+
     /// The pairs b0..b1 of block `bi`, or None where order m is past all their m limits.
     #[inline(always)]
     fn active_block(&self, bi: usize, m: usize) -> Option<(usize, usize)> {
@@ -1029,26 +1064,8 @@ impl ShtPlan {
                 continue;
             };
             let (z, t) = self.lanes_zt(b0);
-            // inputs [channel][q][w]: q = 0, 1 north + south (re, im); 2, 3 z (north − south)
-            let mut x = [[[0.0f64; W]; 4]; CG];
-            for w in 0..b1 - b0 {
-                let pair = self.pairs[b0 + w];
-                for (gi, xg) in x.iter_mut().enumerate() {
-                    let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
-                    let (nre, nim) = (g[o], g[o + 1]);
-                    let (sre, sim) = match pair.south {
-                        Some(s) => {
-                            let o = s * per_r + (m * c + ch0 + gi) * 2;
-                            (g[o], g[o + 1])
-                        }
-                        None => (0.0, 0.0),
-                    };
-                    xg[0][w] = nre + sre;
-                    xg[1][w] = nim + sim;
-                    xg[2][w] = z[w] * (nre - sre);
-                    xg[3][w] = z[w] * (nim - sim);
-                }
-            }
+            // the odd part scaled by z: λ_k stands for P̄_{m+2k+1} / z
+            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &z);
             let start = if sd.iter().all(|s| s.exp == 0) {
                 Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
             } else {
@@ -1117,26 +1134,8 @@ impl ShtPlan {
                 continue;
             };
             let tab = &col[bi * len * W..(bi + 1) * len * W];
-            // inputs [channel][q][w]: q = 0, 1 north + south (re, im); 2, 3 north − south
-            let mut x = [[[0.0f64; W]; 4]; CG];
-            for w in 0..b1 - b0 {
-                let pair = self.pairs[b0 + w];
-                for (gi, xg) in x.iter_mut().enumerate() {
-                    let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
-                    let (nre, nim) = (g[o], g[o + 1]);
-                    let (sre, sim) = match pair.south {
-                        Some(s) => {
-                            let o = s * per_r + (m * c + ch0 + gi) * 2;
-                            (g[o], g[o + 1])
-                        }
-                        None => (0.0, 0.0),
-                    };
-                    xg[0][w] = nre + sre;
-                    xg[1][w] = nim + sim;
-                    xg[2][w] = nre - sre;
-                    xg[3][w] = nim - sim;
-                }
-            }
+            // the odd part as it is (× 1, exact): the table holds P̄ itself
+            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &[1.0; W]);
             if self.simd {
                 // SAFETY: `simd` is set only where avx2::available() said so.
                 unsafe { avx2::anal_table::<CG>(tab, &x, part) };
