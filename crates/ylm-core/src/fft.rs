@@ -24,6 +24,8 @@ use rustfft::{Direction, Fft, FftDirection, FftPlanner, Length};
 use std::collections::HashMap;
 use std::sync::Arc;
 
+pub(crate) mod lanes;
+
 type C64 = Complex<f64>;
 
 /// The largest prime rustfft has a butterfly for; larger primes go through [`Rader`].
@@ -332,6 +334,11 @@ impl RealFft {
             scratch,
             simd: split::available(),
         }
+    }
+
+    /// The length n.
+    pub(crate) fn len(&self) -> usize {
+        self.n
     }
 
     /// Length of the complex scratch buffer the transforms need.

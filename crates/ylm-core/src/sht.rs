@@ -79,6 +79,7 @@ use crate::grid::RingGrid;
 use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
+use crate::fft::lanes::{LaneBufs, RealFft4, Z};
 use crate::fft::{Planner, RealFft};
 use rustfft::num_complex::Complex;
 use std::collections::HashMap;
@@ -110,6 +111,8 @@ pub struct ShtPlan {
     sq: SqrtTables,
     /// one real FFT plan per ring length, and the plan of each ring (an index into `ffts`)
     ffts: Vec<RealFft>,
+    /// the same lengths four rings at a time, where [`RealFft4`] takes them
+    ffts4: Vec<Option<RealFft4>>,
     ring_fft: Vec<usize>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
@@ -262,6 +265,7 @@ impl ShtPlan {
                 })
             })
             .collect();
+        let ffts4 = ffts.iter().map(|f| RealFft4::new(f.len())).collect();
         let mut plan = ShtPlan {
             sq: SqrtTables::new(l_max + 2),
             grid,
@@ -274,6 +278,7 @@ impl ShtPlan {
             rho,
             seed_ratio,
             ffts,
+            ffts4,
             ring_fft,
             simd: avx2::available(),
             columns: Vec::new(),
@@ -770,6 +775,13 @@ impl ShtPlan {
         (z, z.map(|v| v * v))
     }
 
+    /// The four-lane FFT of the rings `rings`, where they share one length it takes.
+    fn lanes_fft(&self, rings: std::ops::Range<usize>) -> Option<&RealFft4> {
+        let i = self.ring_fft[rings.start];
+        let f = self.ffts4[i].as_ref()?;
+        rings.clone().all(|r| self.ring_fft[r] == i).then_some(f)
+    }
+
     /// Step 2 of synthesis: one real FFT per ring and channel, in tasks of 8 consecutive
     /// rings. `fm`: (A_m, B_m) as [ring][channel][m][2].
     fn rings_synthesis(&self, fm: &[f64], samples: &mut [f64], c: usize, threads: Threads) {
@@ -785,8 +797,39 @@ impl ShtPlan {
             groups.push((r0, head));
             rest = tail;
         }
-        let run = |(r0, out): (usize, &mut [f64])| {
+        let run = |bufs: &mut LaneBufs, (r0, out): (usize, &mut [f64])| {
             let rings = r0..(r0 + RG).min(nr);
+            if let Some(f4) = self.lanes_fft(rings.clone()) {
+                // every ring of the group one length: four signals (ring, channel) at a time
+                let n = f4.len();
+                let phases: Vec<_> = rings.clone().map(|r| ring_phases(self.grid.phi0[r], l_max)).collect();
+                let mut one = Vec::new();
+                f4.inverse_each(
+                    bufs,
+                    rings.len() * c,
+                    |s, l, spec| {
+                        let (dr, k) = (s / c, s % c);
+                        let f = &fm[((r0 + dr) * c + k) * row..][..row];
+                        lane_spectrum(f, phases[dr].as_deref(), n, spec, l, &mut one);
+                    },
+                    |s, l, z| {
+                        let (dr, k) = (s / c, s % c);
+                        if c == 1 {
+                            let o = &mut out[dr * n..(dr + 1) * n];
+                            for (o, v) in o.chunks_exact_mut(2).zip(z) {
+                                o[0] = v.re[l];
+                                o[1] = v.im[l];
+                            }
+                        } else {
+                            for (j, v) in z.iter().enumerate() {
+                                out[(dr * n + 2 * j) * c + k] = v.re[l];
+                                out[(dr * n + 2 * j + 1) * c + k] = v.im[l];
+                            }
+                        }
+                    },
+                );
+                return;
+            }
             let nmax = rings.clone().map(|r| self.grid.n_phi[r]).max().unwrap_or(0);
             let mut spec_buf = vec![Complex::new(0.0, 0.0); nmax / 2 + 1];
             let mut buf = vec![0.0; if c == 1 { 0 } else { nmax }];
@@ -819,10 +862,16 @@ impl ShtPlan {
                 pos += n;
             }
         };
+        let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
         if threads.resolve() <= 1 {
-            groups.into_iter().for_each(run);
+            let mut bufs = LaneBufs::new(n_max);
+            groups.into_iter().for_each(|g| run(&mut bufs, g));
         } else {
-            install(threads, || groups.into_par_iter().for_each(run));
+            install(threads, || {
+                groups
+                    .into_par_iter()
+                    .for_each_init(|| LaneBufs::new(n_max), |bufs, g| run(bufs, g))
+            });
         }
     }
 
@@ -872,7 +921,41 @@ impl ShtPlan {
         const RG: usize = 8;
         let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
         let scratch_max = self.ffts.iter().map(|f| f.scratch_len()).max().unwrap_or(0);
-        for_chunks(threads, &mut g, per_r * RG, |gi, group| {
+        for_chunks(threads, &mut g, per_r * RG, || LaneBufs::new(n_max), |gi, group, bufs| {
+            let rings = gi * RG..gi * RG + group.len() / per_r;
+            if let Some(f4) = self.lanes_fft(rings.clone()) {
+                // every ring of the group one length: four signals (ring, channel) at a time
+                let n = f4.len();
+                let ring: Vec<_> = rings
+                    .map(|r| {
+                        let wr = if weighted { self.grid.weights[r] } else { 1.0 };
+                        (self.grid.offset(r), wr, ring_phases(self.grid.phi0[r], l_max))
+                    })
+                    .collect();
+                let mut one = vec![Complex::new(0.0, 0.0); n / 2 + 1];
+                f4.forward_each(
+                    bufs,
+                    ring.len() * c,
+                    |s, l, z| {
+                        let (off, k) = (ring[s / c].0, s % c);
+                        if c == 1 {
+                            Z::put_samples(z, l, |j| samples[off + j]);
+                        } else {
+                            Z::put_samples(z, l, |j| samples[(off + j) * c + k]);
+                        }
+                    },
+                    |s, l, spec| {
+                        let (dr, k) = (s / c, s % c);
+                        let (_, wr, phases) = &ring[dr];
+                        for (o, v) in one.iter_mut().zip(spec) {
+                            *o = Complex::new(v.re[l], v.im[l]);
+                        }
+                        let out = &mut group[dr * per_r..(dr + 1) * per_r];
+                        ring_fourier(out, &one, n, k, c, *wr, phases.as_deref(), l_max);
+                    },
+                );
+                return;
+            }
             let mut inp = vec![0.0; if c == 1 { 0 } else { n_max }];
             let mut spec_buf = vec![Complex::new(0.0, 0.0); n_max / 2 + 1];
             let mut scratch = vec![Complex::new(0.0, 0.0); scratch_max];
@@ -895,48 +978,7 @@ impl ShtPlan {
                         }
                         fft.forward(inp, spec, &mut scratch);
                     }
-                    if 2 * l_max < n && phases.is_none() && c == 1 {
-                        // nothing folds, φ0 = 0 and one channel: S_m = Z_m, contiguous
-                        out[0] = wr * spec[0].re;
-                        out[1] = 0.0;
-                        let o = &mut out[2..2 * (l_max + 1)];
-                        for (o, z) in o.chunks_exact_mut(2).zip(&spec[1..=l_max]) {
-                            o[0] = wr * z.re;
-                            o[1] = -wr * z.im;
-                        }
-                        continue;
-                    }
-                    if 2 * l_max < n && phases.is_none() {
-                        // nothing folds and φ0 = 0: S_m = Z_m
-                        for (m, (o, z)) in out.chunks_exact_mut(2 * c).zip(spec.iter()).enumerate() {
-                            o[2 * k] = wr * z.re;
-                            o[2 * k + 1] = if m == 0 { 0.0 } else { -wr * z.im };
-                        }
-                        continue;
-                    }
-                    // b = m mod n, kept by increments (a division per m costs more than the rest)
-                    let mut b = 0;
-                    for m in 0..=l_max {
-                        if m > 0 {
-                            b += 1;
-                            if b == n {
-                                b = 0;
-                            }
-                        }
-                        // S_m = Σ_j f_j e^{-i m φ_j} = e^{-i m φ0} Z_b
-                        let zb = if 2 * b <= n {
-                            spec[b]
-                        } else {
-                            spec[n - b].conj()
-                        };
-                        let s = match &phases {
-                            None => zb,
-                            Some(ph) => zb * ph[m].conj(),
-                        };
-                        let o = (m * c + k) * 2;
-                        out[o] = wr * s.re;
-                        out[o + 1] = if m == 0 { 0.0 } else { -wr * s.im };
-                    }
+                    ring_fourier(out, spec, n, k, c, wr, phases.as_deref(), l_max);
                 }
             }
         });
@@ -1484,24 +1526,26 @@ impl SharedOut {
     }
 }
 
-/// `f(i, chunk)` over consecutive chunks of `len` values: on the calling thread for one
-/// thread (no pool hand-off), else in the pool of `threads`. The chunks are the same either
-/// way, so the bits are too.
-fn for_chunks(
+/// `f(i, chunk, state)` over consecutive chunks of `len` values: on the calling thread for
+/// one thread (no pool hand-off), else in the pool of `threads`. The chunks are the same
+/// either way, so the bits are too. `init` makes the work space `state`, once per task.
+fn for_chunks<T>(
     threads: Threads,
     data: &mut [f64],
     len: usize,
-    f: impl Fn(usize, &mut [f64]) + Sync + Send,
+    init: impl Fn() -> T + Sync + Send,
+    f: impl Fn(usize, &mut [f64], &mut T) + Sync + Send,
 ) {
     if threads.resolve() <= 1 {
+        let mut state = init();
         data.chunks_mut(len.max(1))
             .enumerate()
-            .for_each(|(i, c)| f(i, c));
+            .for_each(|(i, c)| f(i, c, &mut state));
     } else {
         install(threads, || {
             data.par_chunks_mut(len.max(1))
                 .enumerate()
-                .for_each(|(i, c)| f(i, c))
+                .for_each_init(&init, |state, (i, c)| f(i, c, state))
         });
     }
 }
@@ -1557,6 +1601,97 @@ fn ring_spectrum(f: &[f64], phases: Option<&[Complex<f64>]>, n: usize, spec: &mu
         } else {
             spec[n - b] += x.conj() * 0.5;
         }
+    }
+}
+
+/// [`ring_spectrum`] into lane l of `spec` (n/2 + 1 values), directly where nothing folds
+/// and φ0 = 0 (the same values), else through `one`.
+#[inline(always)]
+fn lane_spectrum(
+    f: &[f64],
+    phases: Option<&[Complex<f64>]>,
+    n: usize,
+    spec: &mut [Z],
+    l: usize,
+    one: &mut Vec<Complex<f64>>,
+) {
+    let l_max = f.len() / 2 - 1;
+    if 2 * l_max < n && phases.is_none() {
+        spec[0].re[l] = f[0];
+        spec[0].im[l] = 0.0;
+        for (s, x) in spec[1..=l_max].iter_mut().zip(f[2..].chunks_exact(2)) {
+            s.re[l] = x[0] * 0.5;
+            s.im[l] = -x[1] * 0.5;
+        }
+        for s in &mut spec[l_max + 1..] {
+            s.re[l] = 0.0;
+            s.im[l] = 0.0;
+        }
+        return;
+    }
+    one.resize(n / 2 + 1, Complex::new(0.0, 0.0));
+    ring_spectrum(f, phases, n, one);
+    for (s, o) in spec.iter_mut().zip(one.iter()) {
+        s.re[l] = o.re;
+        s.im[l] = o.im;
+    }
+}
+
+/// A ring's part of analysis step 1 for channel k: from its spectrum Z (n/2 + 1 values of
+/// its real FFT of length n), $S_m = e^{-im\phi_0} Z_{m \bmod n}$ (Z_{n−b} conjugated past
+/// n/2) times the ring weight, into `out` as [m][channel][re, −im].
+#[allow(clippy::too_many_arguments)]
+fn ring_fourier(
+    out: &mut [f64],
+    spec: &[Complex<f64>],
+    n: usize,
+    k: usize,
+    c: usize,
+    wr: f64,
+    phases: Option<&[Complex<f64>]>,
+    l_max: usize,
+) {
+    if 2 * l_max < n && phases.is_none() && c == 1 {
+        // nothing folds, φ0 = 0 and one channel: S_m = Z_m, contiguous
+        out[0] = wr * spec[0].re;
+        out[1] = 0.0;
+        let o = &mut out[2..2 * (l_max + 1)];
+        for (o, z) in o.chunks_exact_mut(2).zip(&spec[1..=l_max]) {
+            o[0] = wr * z.re;
+            o[1] = -wr * z.im;
+        }
+        return;
+    }
+    if 2 * l_max < n && phases.is_none() {
+        // nothing folds and φ0 = 0: S_m = Z_m
+        for (m, (o, z)) in out.chunks_exact_mut(2 * c).zip(spec.iter()).enumerate() {
+            o[2 * k] = wr * z.re;
+            o[2 * k + 1] = if m == 0 { 0.0 } else { -wr * z.im };
+        }
+        return;
+    }
+    // b = m mod n, kept by increments (a division per m costs more than the rest)
+    let mut b = 0;
+    for m in 0..=l_max {
+        if m > 0 {
+            b += 1;
+            if b == n {
+                b = 0;
+            }
+        }
+        // S_m = Σ_j f_j e^{-i m φ_j} = e^{-i m φ0} Z_b
+        let zb = if 2 * b <= n {
+            spec[b]
+        } else {
+            spec[n - b].conj()
+        };
+        let s = match &phases {
+            None => zb,
+            Some(ph) => zb * ph[m].conj(),
+        };
+        let o = (m * c + k) * 2;
+        out[o] = wr * s.re;
+        out[o + 1] = if m == 0 { 0.0 } else { -wr * s.im };
     }
 }
 
