@@ -560,6 +560,7 @@ impl ShtPlan {
         // the chunk's coefficients by order (walking the flat index per order instead jumps
         // ~2l values per degree, a cache miss each)
         let by_m = MMajor::new(self.l_max, c, coeffs, m0, m1);
+        let offs = self.ring_offsets(c);
         let mut scratch = Column::default();
         let mut seeds = vec![[Scaled { mant: 0.0, exp: 0 }; W]; self.pairs.len().div_ceil(W)];
         for m in m0..m1 {
@@ -570,10 +571,10 @@ impl ShtPlan {
                 while ch0 < c {
                     let cg = (c - ch0).min(4);
                     match cg {
-                        1 => self.synth_table_column::<1>(m, ch0, c, coeffs, fm),
-                        2 => self.synth_table_column::<2>(m, ch0, c, coeffs, fm),
-                        3 => self.synth_table_column::<3>(m, ch0, c, coeffs, fm),
-                        _ => self.synth_table_column::<4>(m, ch0, c, coeffs, fm),
+                        1 => self.synth_table_column::<1>(m, ch0, &offs, coeffs, fm),
+                        2 => self.synth_table_column::<2>(m, ch0, &offs, coeffs, fm),
+                        3 => self.synth_table_column::<3>(m, ch0, &offs, coeffs, fm),
+                        _ => self.synth_table_column::<4>(m, ch0, &offs, coeffs, fm),
                     }
                     ch0 += cg;
                 }
@@ -587,10 +588,10 @@ impl ShtPlan {
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.synth_column::<1>(m, ch0, c, col, &seeds, coeffs, fm),
-                    2 => self.synth_column::<2>(m, ch0, c, col, &seeds, coeffs, fm),
-                    3 => self.synth_column::<3>(m, ch0, c, col, &seeds, coeffs, fm),
-                    _ => self.synth_column::<4>(m, ch0, c, col, &seeds, coeffs, fm),
+                    1 => self.synth_column::<1>(m, ch0, &offs, col, &seeds, coeffs, fm),
+                    2 => self.synth_column::<2>(m, ch0, &offs, col, &seeds, coeffs, fm),
+                    3 => self.synth_column::<3>(m, ch0, &offs, col, &seeds, coeffs, fm),
+                    _ => self.synth_column::<4>(m, ch0, &offs, col, &seeds, coeffs, fm),
                 }
                 ch0 += cg;
             }
@@ -606,13 +607,14 @@ impl ShtPlan {
         &self,
         m: usize,
         ch0: usize,
-        c: usize,
+        offs: &RingOffsets,
         col: &Column,
         seeds: &[[Scaled; W]],
         coeffs: (&[f64], &[f64]),
         fm: SharedOut,
     ) {
         let s = self.scale(m);
+        let c = offs.c;
         let (cpos, cneg) = coeffs;
         // per k and channel: D_k (c_{m+2k} ε_{m+2k+1} + c_{m+2k+2} ε_{m+2k+2}) and
         // D_k c_{m+2k+1}, each for (l, m) and (l, −m). One value each: the AVX2 kernel
@@ -659,17 +661,15 @@ impl ShtPlan {
             }
             // north: A + z B, south: A − z B (z → −z flips the odd part)
             for w in 0..b1 - b0 {
-                let pair = self.pairs[b0 + w];
+                let [north, south] = offs.of[b0 + w];
                 for (g, a) in acc.iter().enumerate() {
-                    let ch = ch0 + g;
+                    let d = (ch0 + g) * offs.row + 2 * m;
                     let (or, oi) = (z[w] * a[2][w], z[w] * a[3][w]);
-                    let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
                     // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
-                    unsafe { fm.write2(n, a[0][w] + or, a[1][w] + oi) };
-                    if let Some(sr) = pair.south {
-                        let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
+                    unsafe { fm.write2(north + d, a[0][w] + or, a[1][w] + oi) };
+                    if south != usize::MAX {
                         // SAFETY: as above.
-                        unsafe { fm.write2(o, a[0][w] - or, a[1][w] - oi) };
+                        unsafe { fm.write2(south + d, a[0][w] - or, a[1][w] - oi) };
                     }
                 }
             }
@@ -684,10 +684,11 @@ impl ShtPlan {
         &self,
         m: usize,
         ch0: usize,
-        c: usize,
+        offs: &RingOffsets,
         coeffs: (&[f64], &[f64]),
         fm: SharedOut,
     ) {
+        let c = offs.c;
         let len = self.l_max + 1 - m;
         let col = self.plm_column(m);
         for bi in 0..self.pairs.len().div_ceil(W) {
@@ -704,16 +705,14 @@ impl ShtPlan {
                 synth_table_kernel::<CG>(tab, coeffs, ch0, c, &mut acc);
             }
             for w in 0..b1 - b0 {
-                let pair = self.pairs[b0 + w];
+                let [north, south] = offs.of[b0 + w];
                 for (g, a) in acc.iter().enumerate() {
-                    let ch = ch0 + g;
-                    let n = ((pair.north * c + ch) * (self.l_max + 1) + m) * 2;
+                    let d = (ch0 + g) * offs.row + 2 * m;
                     // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
-                    unsafe { fm.write2(n, a[0][w] + a[2][w], a[1][w] + a[3][w]) };
-                    if let Some(sr) = pair.south {
-                        let o = ((sr * c + ch) * (self.l_max + 1) + m) * 2;
+                    unsafe { fm.write2(north + d, a[0][w] + a[2][w], a[1][w] + a[3][w]) };
+                    if south != usize::MAX {
                         // SAFETY: as above.
-                        unsafe { fm.write2(o, a[0][w] - a[2][w], a[1][w] - a[3][w]) };
+                        unsafe { fm.write2(south + d, a[0][w] - a[2][w], a[1][w] - a[3][w]) };
                     }
                 }
             }
@@ -753,6 +752,18 @@ impl ShtPlan {
             }
         }
         x
+    }
+
+    /// Where each pair's rings start in the Fourier coefficients [ring][channel][m][2] of c
+    /// channels (the south ring's start usize::MAX where the pair has none).
+    fn ring_offsets(&self, c: usize) -> RingOffsets {
+        let row = (self.l_max + 1) * 2;
+        let of = self
+            .pairs
+            .iter()
+            .map(|p| [p.north * c * row, p.south.map_or(usize::MAX, |s| s * c * row)])
+            .collect();
+        RingOffsets { c, row, of }
     }
 
     /// The pairs b0..b1 of block `bi`, or None where order m is past all their m limits.
@@ -1486,6 +1497,14 @@ impl pulp::WithSimd for AnalChunk<'_> {
     }
 }
 
+/// [`ShtPlan::ring_offsets`]: per pair, the starts of its north and south rings' rows of
+/// `row` = 2 (l_max + 1) values per channel, for c channels.
+struct RingOffsets {
+    c: usize,
+    row: usize,
+    of: Vec<[usize; 2]>,
+}
+
 /// An output written by the chunks of orders in parallel: the coefficients (n, c) of
 /// analysis, or the Fourier coefficients of synthesis. Chunk j writes only the entries of its
 /// own orders m ∈ 16j..16j+16 (l(l+1) ± m, or the (A_m, B_m) of each ring), so no two tasks
@@ -1718,6 +1737,10 @@ fn ring_phases(phi0: f64, l_max: usize) -> Option<Vec<Complex<f64>>> {
     Some(out)
 }
 
+/// Up to this l_max (coefficients ≤ 200 KB, in L2), [`MMajor::new`] copies one channel
+/// order by order.
+const MMAJOR_BY_ORDER: usize = 160;
+
 /// The coefficients (n, c) of the orders m0..m1 (one chunk) regrouped by order: for each m,
 /// (c_{l,m}) and (c_{l,−m}) for l = m..=l_max as [l − m][channel], then two degrees of zeros
 /// (read by the x² table). Built by the chunk's own task in one pass over the degrees: each
@@ -1742,6 +1765,25 @@ impl MMajor {
         }
         offs.push(o);
         let (mut pos, mut neg) = (vec![0.0; o], vec![0.0; o]);
+        if c == 1 && l_max <= MMAJOR_BY_ORDER {
+            // small and one channel: the coefficients are in cache, so order by order, each row
+            // written in turn (the degree-by-degree walk below scatters its stores)
+            for m in m0..m1 {
+                let o = offs[m - m0];
+                let len = l_max + 1 - m;
+                let (p, q) = (&mut pos[o..o + len], &mut neg[o..o + len]);
+                // base = l (l + 1), l = m + j
+                let mut base = m * (m + 1);
+                for j in 0..len {
+                    p[j] = coeffs[base + m];
+                    if m > 0 {
+                        q[j] = coeffs[base - m];
+                    }
+                    base += 2 * (m + j + 1);
+                }
+            }
+            return MMajor { m0, pos, neg, offs };
+        }
         for l in m0..=l_max {
             let base = l * (l + 1);
             let mhi = m1.min(l + 1);
