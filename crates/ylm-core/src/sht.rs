@@ -1175,13 +1175,16 @@ impl ShtPlan {
     ) {
         let len = self.l_max + 1 - m;
         let col = self.plm_column(m);
-        // lane-wise partial sums [l − m][channel][re, im][4 lanes], in the chunk's buffer
-        part_buf.clear();
-        part_buf.resize(len * 8 * CG, 0.0);
+        // lane-wise partial sums [l − m][channel][re, im][4 lanes], in the chunk's buffer (the
+        // first block's kernel writes them, the others add: no zeroing pass per column)
+        if part_buf.len() < len * 8 * CG {
+            part_buf.resize(len * 8 * CG, 0.0);
+        }
         // SAFETY: [[[f64; 4]; 2]; CG] is 8 CG f64 with the alignment of f64, and the buffer
         // holds len of them; the borrow of `part_buf` ends with this function.
         let part: &mut [[[[f64; 4]; 2]; CG]] =
             unsafe { std::slice::from_raw_parts_mut(part_buf.as_mut_ptr().cast(), len) };
+        let mut first = true;
         for bi in 0..self.pairs.len().div_ceil(W) {
             let Some((b0, b1)) = self.active_block(bi, m) else {
                 continue;
@@ -1189,12 +1192,17 @@ impl ShtPlan {
             let tab = &col[bi * len * W..(bi + 1) * len * W];
             // the odd part as it is (× 1, exact): the table holds P̄ itself
             let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &[1.0; W]);
-            if self.simd {
+            match (self.simd, first) {
                 // SAFETY: `simd` is set only where avx2::available() said so.
-                unsafe { avx2::anal_table::<CG>(tab, &x, part) };
-            } else {
-                anal_table_kernel::<CG>(tab, &x, part);
+                (true, true) => unsafe { avx2::anal_table::<CG, true>(tab, &x, part) },
+                // SAFETY: as above.
+                (true, false) => unsafe { avx2::anal_table::<CG, false>(tab, &x, part) },
+                (false, _) => anal_table_kernel::<CG>(tab, &x, part, first),
             }
+            first = false;
+        }
+        if first {
+            part.fill([[[0.0; 4]; 2]; CG]);
         }
         for (j, pj) in part.iter().enumerate() {
             for (gi, p) in pj.iter().enumerate() {
@@ -1237,13 +1245,16 @@ fn anal_table_kernel<const CG: usize>(
     tab: &[f64],
     x: &[[[f64; W]; 4]; CG],
     part: &mut [[[[f64; 4]; 2]; CG]],
+    first: bool,
 ) {
     for (j, (p, pj)) in tab.chunks_exact(W).zip(part.iter_mut()).enumerate() {
         let q = 2 * (j & 1);
         for (pg, xg) in pj.iter_mut().zip(x) {
             for h in 0..2 {
                 for i in 0..4 {
-                    pg[h][i] = p[i + 4].mul_add(xg[q + h][i + 4], p[i].mul_add(xg[q + h][i], pg[h][i]));
+                    // (the first block adds to zero: part's old values unread)
+                    let base = if first { 0.0 } else { pg[h][i] };
+                    pg[h][i] = p[i + 4].mul_add(xg[q + h][i + 4], p[i].mul_add(xg[q + h][i], base));
                 }
             }
         }
@@ -2004,7 +2015,7 @@ mod avx2 {
     /// # Safety
     /// The CPU must have AVX2 and FMA ([`available`]).
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn anal_table<const CG: usize>(
+    pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         tab: &[f64],
         x: &[[[f64; W]; 4]; CG],
         part: &mut [[[[f64; 4]; 2]; CG]],
@@ -2024,8 +2035,9 @@ mod avx2 {
                 }
             }
             // degree j from the inputs q, q + 1 (Q = 0 for even j, 2 for odd)
+            // (FIRST: added to zero, part's old values unread)
             #[inline(always)]
-            unsafe fn one<const CG: usize, const Q: usize>(
+            unsafe fn one<const CG: usize, const Q: usize, const FIRST: bool>(
                 xa: &[[__m256d; 4]; CG],
                 xb: &[[__m256d; 4]; CG],
                 tp: *const f64,
@@ -2039,7 +2051,8 @@ mod avx2 {
                     for g in 0..CG {
                         for h in 0..2 {
                             let ptr = row.add((g * 2 + h) * 4);
-                            let v = _mm256_fmadd_pd(pa, xa[g][Q + h], _mm256_loadu_pd(ptr));
+                            let old = if FIRST { _mm256_setzero_pd() } else { _mm256_loadu_pd(ptr) };
+                            let v = _mm256_fmadd_pd(pa, xa[g][Q + h], old);
                             _mm256_storeu_pd(ptr, _mm256_fmadd_pd(pb, xb[g][Q + h], v));
                         }
                     }
@@ -2047,12 +2060,12 @@ mod avx2 {
             }
             let mut j = 0;
             while j + 1 < len {
-                one::<CG, 0>(&xa, &xb, tp, pp, j);
-                one::<CG, 2>(&xa, &xb, tp, pp, j + 1);
+                one::<CG, 0, FIRST>(&xa, &xb, tp, pp, j);
+                one::<CG, 2, FIRST>(&xa, &xb, tp, pp, j + 1);
                 j += 2;
             }
             if j < len {
-                one::<CG, 0>(&xa, &xb, tp, pp, j);
+                one::<CG, 0, FIRST>(&xa, &xb, tp, pp, j);
             }
         }
     }
@@ -2133,7 +2146,7 @@ mod avx2 {
     ) {
         unreachable!()
     }
-    pub unsafe fn anal_table<const CG: usize>(
+    pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         _: &[f64],
         _: &[[[f64; W]; 4]; CG],
         _: &mut [[[[f64; 4]; 2]; CG]],
