@@ -125,6 +125,9 @@ pub struct ShtPlan {
     /// running the recurrence.
     plm: Vec<f64>,
     plm_offs: Vec<usize>,
+    /// per block of W pairs: the north and the south ring of each lane, `n_rings` (the
+    /// analysis buffer's zero row) where a pair has no south ring or the lane no pair
+    block_rings: Vec<[[usize; W]; 2]>,
 }
 
 /// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 1260).
@@ -266,6 +269,18 @@ impl ShtPlan {
             })
             .collect();
         let ffts4 = ffts.iter().map(|f| RealFft4::new(f.len())).collect();
+        let nr = grid.n_rings();
+        let block_rings = pairs
+            .chunks(W)
+            .map(|b| {
+                let mut rings = [[nr; W]; 2];
+                for (w, p) in b.iter().enumerate() {
+                    rings[0][w] = p.north;
+                    rings[1][w] = p.south.unwrap_or(nr);
+                }
+                rings
+            })
+            .collect();
         let mut plan = ShtPlan {
             sq: SqrtTables::new(l_max + 2),
             grid,
@@ -284,6 +299,7 @@ impl ShtPlan {
             columns: Vec::new(),
             plm: Vec::new(),
             plm_offs: Vec::new(),
+            block_rings,
         };
         // rec (16 B), d (8 B) and eps (16 B) per k ≈ (L − m)/2
         if 10 * (l_max + 1) * (l_max + 1) <= COLUMN_TABLE_BYTES {
@@ -927,12 +943,13 @@ impl ShtPlan {
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
         // step 1: FFT per ring → g[r][m][k][re/im] = w_r (Σ f cos mφ, Σ f sin mφ)
         let per_r = (l_max + 1) * c * 2;
-        let mut g = vec![0.0; nr * per_r];
+        // (one more row, of zeros: the ring of lanes without one, `block_rings`)
+        let mut g = vec![0.0; (nr + 1) * per_r];
         // groups of RG rings per task, each with one set of buffers
         const RG: usize = 8;
         let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
         let scratch_max = self.ffts.iter().map(|f| f.scratch_len()).max().unwrap_or(0);
-        for_chunks(threads, &mut g, per_r * RG, || LaneBufs::new(n_max), |gi, group, bufs| {
+        for_chunks(threads, &mut g[..nr * per_r], per_r * RG, || LaneBufs::new(n_max), |gi, group, bufs| {
             let rings = gi * RG..gi * RG + group.len() / per_r;
             if let Some(f4) = self.lanes_fft(rings.clone()) {
                 // every ring of the group one length: four signals (ring, channel) at a time
@@ -1190,14 +1207,23 @@ impl ShtPlan {
                 continue;
             };
             let tab = &col[bi * len * W..(bi + 1) * len * W];
-            // the odd part as it is (× 1, exact): the table holds P̄ itself
-            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &[1.0; W]);
+            // (the AVX2 kernel gathers its inputs from g itself, in registers)
+            let inputs = BlockInputs {
+                g,
+                rings: &self.block_rings[bi],
+                per_r,
+                off: (m * c + ch0) * 2,
+            };
             match (self.simd, first) {
                 // SAFETY: `simd` is set only where avx2::available() said so.
-                (true, true) => unsafe { avx2::anal_table::<CG, true>(tab, &x, part) },
+                (true, true) => unsafe { avx2::anal_table::<CG, true>(tab, &inputs, part) },
                 // SAFETY: as above.
-                (true, false) => unsafe { avx2::anal_table::<CG, false>(tab, &x, part) },
-                (false, _) => anal_table_kernel::<CG>(tab, &x, part, first),
+                (true, false) => unsafe { avx2::anal_table::<CG, false>(tab, &inputs, part) },
+                (false, _) => {
+                    // the odd part as it is (× 1, exact): the table holds P̄ itself
+                    let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &[1.0; W]);
+                    anal_table_kernel::<CG>(tab, &x, part, first)
+                }
             }
             first = false;
         }
@@ -1506,6 +1532,16 @@ impl pulp::WithSimd for AnalChunk<'_> {
         self.plan
             .anal_chunk(self.chunk, self.g, self.per_r, self.c, self.out)
     }
+}
+
+/// Where a block's analysis inputs lie in `g` (the per-ring Fourier coefficients, rows of
+/// `per_r` with a zero row last): lane w reads the north ring `rings[0][w]` and the south
+/// ring `rings[1][w]`, channel ch at `off` + 2 ch.
+struct BlockInputs<'a> {
+    g: &'a [f64],
+    rings: &'a [[usize; W]; 2],
+    per_r: usize,
+    off: usize,
 }
 
 /// [`ShtPlan::ring_offsets`]: per pair, the starts of its north and south rings' rows of
@@ -1863,7 +1899,7 @@ fn hsum4(v: &[f64; 4]) -> f64 {
 /// order, so the same bits.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::W;
+    use super::{BlockInputs, W};
     use std::arch::x86_64::*;
 
     /// Whether this CPU runs the kernels below.
@@ -2010,6 +2046,43 @@ mod avx2 {
         }
     }
 
+    /// [`super::ShtPlan::block_inputs`] with odd = 1, built in registers: per channel, the
+    /// lanes 0–3 and 4–7 of north + south (re, im) and north − south (re, im). The same
+    /// sums as the scalar gather (same bits), without its stores and reloads.
+    #[inline(always)]
+    unsafe fn gather<const CG: usize>(x: &BlockInputs<'_>) -> ([[__m256d; 4]; CG], [[__m256d; 4]; CG]) {
+        let (per_r, off) = (x.per_r, x.off);
+        assert!(off + 2 * CG <= per_r);
+        assert!(x.rings.iter().flatten().all(|&r| (r + 1) * per_r <= x.g.len()));
+        let gp = x.g.as_ptr();
+        let mut xa = [[_mm256_setzero_pd(); 4]; CG];
+        let mut xb = [[_mm256_setzero_pd(); 4]; CG];
+        // SAFETY: every read is within a ring's row of g (asserted above).
+        unsafe {
+            // lanes h..h+4 of ring set `s` for channel g: (re, im) pairs of lanes h, h + 2 in
+            // one register and h + 1, h + 3 in the other, so that unpacking gives lane order
+            let lanes = |s: usize, h: usize, g: usize| {
+                let at = |w: usize| gp.add(x.rings[s][h + w] * per_r + off + 2 * g);
+                let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(0))), _mm_loadu_pd(at(2)));
+                let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(1))), _mm_loadu_pd(at(3)));
+                (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b))
+            };
+            for g in 0..CG {
+                for (h, xh) in [(0, &mut xa), (4, &mut xb)] {
+                    let (nre, nim) = lanes(0, h, g);
+                    let (sre, sim) = lanes(1, h, g);
+                    xh[g] = [
+                        _mm256_add_pd(nre, sre),
+                        _mm256_add_pd(nim, sim),
+                        _mm256_sub_pd(nre, sre),
+                        _mm256_sub_pd(nim, sim),
+                    ];
+                }
+            }
+        }
+        (xa, xb)
+    }
+
     /// [`super::anal_table_kernel`].
     ///
     /// # Safety
@@ -2017,23 +2090,17 @@ mod avx2 {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         tab: &[f64],
-        x: &[[[f64; W]; 4]; CG],
+        x: &BlockInputs<'_>,
         part: &mut [[[[f64; 4]; 2]; CG]],
     ) {
         const { assert!(W == 8) };
         let len = part.len();
         assert!(tab.len() >= len * W);
         let (tp, pp) = (tab.as_ptr(), part.as_mut_ptr() as *mut f64);
-        // SAFETY: tab holds len rows of W values, part len rows of 8 CG (asserted).
+        // SAFETY: tab holds len rows of W values, part len rows of 8 CG (asserted); the
+        // inputs' reads are checked by `gather`.
         unsafe {
-            let mut xa = [[_mm256_setzero_pd(); 4]; CG];
-            let mut xb = [[_mm256_setzero_pd(); 4]; CG];
-            for g in 0..CG {
-                for q in 0..4 {
-                    xa[g][q] = _mm256_loadu_pd(x[g][q].as_ptr());
-                    xb[g][q] = _mm256_loadu_pd(x[g][q].as_ptr().add(4));
-                }
-            }
+            let (xa, xb) = gather::<CG>(x);
             // degree j from the inputs q, q + 1 (Q = 0 for even j, 2 for odd)
             // (FIRST: added to zero, part's old values unread)
             #[inline(always)]
@@ -2148,7 +2215,7 @@ mod avx2 {
     }
     pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         _: &[f64],
-        _: &[[[f64; W]; 4]; CG],
+        _: &super::BlockInputs<'_>,
         _: &mut [[[[f64; 4]; 2]; CG]],
     ) {
         unreachable!()
