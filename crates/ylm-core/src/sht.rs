@@ -101,9 +101,10 @@ pub struct ShtPlan {
     l_max: usize,
     cs_phase: bool,
     pairs: Vec<Pair>,
-    /// per pair: z = cos θ of the north ring, ρ = sin θ, m limit
+    /// per pair: z = cos θ of the north ring (ρ = sin θ below)
     z: Vec<f64>,
-    mlim: Vec<usize>,
+    /// per block of W pairs: the largest m limit of its pairs (`mlim`)
+    block_mlim: Vec<usize>,
     /// seeds P̄_{m0}^{m0} at the chunk starts m0 = 16k, per pair: [k * n_pairs + p]
     checkpoints: Vec<Scaled>,
     rho: Vec<f64>,
@@ -116,6 +117,9 @@ pub struct ShtPlan {
     ring_fft: Vec<usize>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
+    /// with `simd`: whether the synthesis kernels run on AVX-512 (all W lanes in one
+    /// register: the same operations per lane, so the same bits)
+    avx512: bool,
     /// The tables of every column m = 0..=l_max, computed once where they total at most
     /// [`COLUMN_TABLE_BYTES`] (empty otherwise: each transform computes them per column).
     columns: Vec<Column>,
@@ -288,7 +292,7 @@ impl ShtPlan {
             cs_phase,
             pairs,
             z,
-            mlim: ml,
+            block_mlim: ml.chunks(W).map(|b| b.iter().copied().max().unwrap_or(0)).collect(),
             checkpoints,
             rho,
             seed_ratio,
@@ -296,6 +300,7 @@ impl ShtPlan {
             ffts4,
             ring_fft,
             simd: avx2::available(),
+            avx512: avx2::available() && avx512::available(),
             columns: Vec::new(),
             plm: Vec::new(),
             plm_offs: Vec::new(),
@@ -654,28 +659,8 @@ impl ShtPlan {
             coef.push(v);
         }
         let lam0 = self.sq.sq[2 * m + 3];
-        for (bi, sd) in seeds.iter().enumerate() {
-            let Some((b0, b1)) = self.active_block(bi, m) else {
-                continue;
-            };
-            let (z, t) = self.lanes_zt(b0);
-            let mut acc = [[[0.0f64; W]; 4]; CG];
-            let start = if sd.iter().all(|s| s.exp == 0) {
-                Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
-            } else {
-                // (the body in an inline(always) function, so that it is compiled into this
-                // SIMD context rather than as a closure without its target features)
-                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, #[inline(always)] |k, v| synth_visit::<CG>(&mut acc, &coef[k], v))
-            };
-            if let Some((k0, l0, l1)) = start {
-                if self.simd {
-                    // SAFETY: `simd` is set only where avx2::available() said so.
-                    unsafe { avx2::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
-                } else {
-                    synth_kernel::<CG>(&col.rec, &coef, &t, k0, l0, l1, &mut acc);
-                }
-            }
-            // north: A + z B, south: A − z B (z → −z flips the odd part)
+        // north: A + z B, south: A − z B (z → −z flips the odd part)
+        let store = |(b0, b1): (usize, usize), z: &[f64; W], acc: &[[[f64; W]; 4]; CG]| {
             for w in 0..b1 - b0 {
                 let [north, south] = offs.of[b0 + w];
                 for (g, a) in acc.iter().enumerate() {
@@ -689,6 +674,52 @@ impl ShtPlan {
                     }
                 }
             }
+        };
+        let plain = |sd: &[Scaled; W]| sd.iter().all(|s| s.exp == 0);
+        let mut bi = 0;
+        while bi < seeds.len() {
+            let sd = &seeds[bi];
+            let Some(range) = self.active_block(bi, m) else {
+                bi += 1;
+                continue;
+            };
+            let (z, t) = self.lanes_zt(range.0);
+            if self.simd && self.avx512 && plain(sd) {
+                // two blocks at once where both start unscaled: two independent recurrences
+                // hide the latency of the FMAs (one block's chain takes 4 cycles a step)
+                if let Some(range2) = seeds.get(bi + 1).filter(|s| plain(s)).and_then(|_| self.active_block(bi + 1, m)) {
+                    let (z2, t2) = self.lanes_zt(range2.0);
+                    let l0 = [sd.map(|s| s.mant * lam0), seeds[bi + 1].map(|s| s.mant * lam0)];
+                    let mut acc = [[[[0.0f64; W]; 4]; CG]; 2];
+                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    unsafe { avx512::synth2::<CG>(&col.rec, &coef, [&t, &t2], &l0, &mut acc) };
+                    store(range, &z, &acc[0]);
+                    store(range2, &z2, &acc[1]);
+                    bi += 2;
+                    continue;
+                }
+            }
+            let mut acc = [[[0.0f64; W]; 4]; CG];
+            let start = if plain(sd) {
+                Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
+            } else {
+                // (the body in an inline(always) function, so that it is compiled into this
+                // SIMD context rather than as a closure without its target features)
+                scaled_phase(&col.rec, &t, sd, lam0, col.kmax, #[inline(always)] |k, v| synth_visit::<CG>(&mut acc, &coef[k], v))
+            };
+            if let Some((k0, l0, l1)) = start {
+                if self.simd && self.avx512 {
+                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    unsafe { avx512::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
+                } else if self.simd {
+                    // SAFETY: `simd` is set only where avx2::available() said so.
+                    unsafe { avx2::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
+                } else {
+                    synth_kernel::<CG>(&col.rec, &coef, &t, k0, l0, l1, &mut acc);
+                }
+            }
+            store(range, &z, &acc);
+            bi += 1;
         }
     }
 
@@ -714,7 +745,10 @@ impl ShtPlan {
             let tab = &col[bi * len * W..(bi + 1) * len * W];
             // acc[ch]: even (re, im), odd (re, im)
             let mut acc = [[[0.0f64; W]; 4]; CG];
-            if self.simd {
+            if self.simd && self.avx512 {
+                // SAFETY: `avx512` is set only where avx512::available() said so.
+                unsafe { avx512::synth_table::<CG>(tab, coeffs, ch0, c, &mut acc) };
+            } else if self.simd {
                 // SAFETY: `simd` is set only where avx2::available() said so.
                 unsafe { avx2::synth_table::<CG>(tab, coeffs, ch0, c, &mut acc) };
             } else {
@@ -787,7 +821,7 @@ impl ShtPlan {
     fn active_block(&self, bi: usize, m: usize) -> Option<(usize, usize)> {
         let b0 = bi * W;
         let b1 = (b0 + W).min(self.pairs.len());
-        (m <= self.mlim[b0..b1].iter().copied().max().unwrap_or(0)).then_some((b0, b1))
+        (m <= self.block_mlim[bi]).then_some((b0, b1))
     }
 
     /// z = cos θ of the north rings of block `b0..b0+W` and t = z² (zero past the last pair).
@@ -2198,6 +2232,217 @@ mod avx2 {
     }
 }
 
+/// The synthesis kernels on AVX-512: [`avx2`]'s with the W = 8 lanes of a block in one
+/// register instead of two halves. Each lane computes the same fused operations in the same
+/// order, so the same bits; on CPUs whose FMA units are 512 bits wide (AMD Zen 5, Intel
+/// server cores) half the instructions and twice the throughput.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::W;
+    use std::arch::x86_64::*;
+
+    /// Whether this CPU runs the kernels below.
+    pub fn available() -> bool {
+        is_x86_feature_detected!("avx512f") && super::avx2::available()
+    }
+
+    /// [`super::synth_kernel`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn synth<const CG: usize>(
+        rec: &[[f64; 2]],
+        coef: &[[[f64; 4]; CG]],
+        t: &[f64; W],
+        k0: usize,
+        l0: &[f64; W],
+        l1: &[f64; W],
+        acc: &mut [[[f64; W]; 4]; CG],
+    ) {
+        let kmax = coef.len() - 1;
+        assert!(k0 <= kmax && rec.len() >= kmax);
+        const { assert!(W == 8) };
+        let cp = coef.as_ptr() as *const f64;
+        let rp = rec.as_ptr() as *const f64;
+        // SAFETY: every lane array holds W = 8 values; coef has kmax + 1 rows of 4 CG values
+        // and rec at least kmax rows of 2 (asserted above).
+        unsafe {
+            let tv = _mm512_loadu_pd(t.as_ptr());
+            let mut p0 = _mm512_loadu_pd(l0.as_ptr());
+            let mut p1 = _mm512_loadu_pd(l1.as_ptr());
+            let mut a = [[_mm512_setzero_pd(); 4]; CG];
+            for g in 0..CG {
+                for q in 0..4 {
+                    a[g][q] = _mm512_loadu_pd(acc[g][q].as_ptr());
+                }
+            }
+            for k in k0..kmax {
+                let cf = cp.add(k * 4 * CG);
+                for g in 0..CG {
+                    for q in 0..4 {
+                        a[g][q] = _mm512_fmadd_pd(p0, _mm512_set1_pd(*cf.add(g * 4 + q)), a[g][q]);
+                    }
+                }
+                let r = rp.add(2 * k);
+                let n = _mm512_fmadd_pd(_mm512_fmadd_pd(_mm512_set1_pd(*r), tv, _mm512_set1_pd(*r.add(1))), p0, p1);
+                p1 = p0;
+                p0 = n;
+            }
+            let cf = cp.add(kmax * 4 * CG);
+            for g in 0..CG {
+                for q in 0..4 {
+                    let v = _mm512_fmadd_pd(p0, _mm512_set1_pd(*cf.add(g * 4 + q)), a[g][q]);
+                    _mm512_storeu_pd(acc[g][q].as_mut_ptr(), v);
+                }
+            }
+        }
+    }
+
+    /// [`synth`] of two blocks at once, both from k = 0 with λ_{−1} = 0 (the lanes of each
+    /// compute what [`synth`] does, so the same bits): their two recurrences interleave.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn synth2<const CG: usize>(
+        rec: &[[f64; 2]],
+        coef: &[[[f64; 4]; CG]],
+        t: [&[f64; W]; 2],
+        l0: &[[f64; W]; 2],
+        acc: &mut [[[[f64; W]; 4]; CG]; 2],
+    ) {
+        let kmax = coef.len() - 1;
+        assert!(rec.len() >= kmax);
+        const { assert!(W == 8) };
+        let cp = coef.as_ptr() as *const f64;
+        let rp = rec.as_ptr() as *const f64;
+        // SAFETY: as in `synth`.
+        unsafe {
+            let tv = [_mm512_loadu_pd(t[0].as_ptr()), _mm512_loadu_pd(t[1].as_ptr())];
+            let mut p0 = [_mm512_loadu_pd(l0[0].as_ptr()), _mm512_loadu_pd(l0[1].as_ptr())];
+            let mut p1 = [_mm512_setzero_pd(); 2];
+            let mut a = [[[_mm512_setzero_pd(); 4]; CG]; 2];
+            for k in 0..kmax {
+                let cf = cp.add(k * 4 * CG);
+                for g in 0..CG {
+                    for q in 0..4 {
+                        let c = _mm512_set1_pd(*cf.add(g * 4 + q));
+                        for h in 0..2 {
+                            a[h][g][q] = _mm512_fmadd_pd(p0[h], c, a[h][g][q]);
+                        }
+                    }
+                }
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm512_set1_pd(*r), _mm512_set1_pd(*r.add(1)));
+                for h in 0..2 {
+                    let n = _mm512_fmadd_pd(_mm512_fmadd_pd(ra, tv[h], rb), p0[h], p1[h]);
+                    p1[h] = p0[h];
+                    p0[h] = n;
+                }
+            }
+            let cf = cp.add(kmax * 4 * CG);
+            for h in 0..2 {
+                for g in 0..CG {
+                    for q in 0..4 {
+                        let v = _mm512_fmadd_pd(p0[h], _mm512_set1_pd(*cf.add(g * 4 + q)), a[h][g][q]);
+                        _mm512_storeu_pd(acc[h][g][q].as_mut_ptr(), v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`super::synth_table_kernel`]: degrees two at a time (even, odd).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn synth_table<const CG: usize>(
+        tab: &[f64],
+        coeffs: (&[f64], &[f64]),
+        ch0: usize,
+        c: usize,
+        acc: &mut [[[f64; W]; 4]; CG],
+    ) {
+        const { assert!(W == 8) };
+        let len = tab.len() / W;
+        let (cpos, cneg) = coeffs;
+        assert!(ch0 + CG <= c && cpos.len() >= len * c && cneg.len() >= len * c);
+        let (tp, pp, np) = (tab.as_ptr(), cpos.as_ptr(), cneg.as_ptr());
+        // SAFETY: tab holds len rows of W values, cpos and cneg len rows of c (asserted).
+        unsafe {
+            let mut a = [[_mm512_setzero_pd(); 4]; CG];
+            // degree j into the sums q, q + 1 (q = 0 for even j, 2 for odd)
+            #[inline(always)]
+            unsafe fn one<const CG: usize, const Q: usize>(
+                a: &mut [[__m512d; 4]; CG],
+                tp: *const f64,
+                pp: *const f64,
+                np: *const f64,
+                j: usize,
+                ch0: usize,
+                c: usize,
+            ) {
+                // SAFETY: as in the caller.
+                unsafe {
+                    let p = _mm512_loadu_pd(tp.add(j * W));
+                    for g in 0..CG {
+                        a[g][Q] = _mm512_fmadd_pd(p, _mm512_set1_pd(*pp.add(j * c + ch0 + g)), a[g][Q]);
+                        a[g][Q + 1] = _mm512_fmadd_pd(p, _mm512_set1_pd(*np.add(j * c + ch0 + g)), a[g][Q + 1]);
+                    }
+                }
+            }
+            let mut j = 0;
+            while j + 1 < len {
+                one::<CG, 0>(&mut a, tp, pp, np, j, ch0, c);
+                one::<CG, 2>(&mut a, tp, pp, np, j + 1, ch0, c);
+                j += 2;
+            }
+            if j < len {
+                one::<CG, 0>(&mut a, tp, pp, np, j, ch0, c);
+            }
+            for g in 0..CG {
+                for q in 0..4 {
+                    _mm512_storeu_pd(acc[g][q].as_mut_ptr(), a[g][q]);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod avx512 {
+    use super::W;
+    pub fn available() -> bool {
+        false
+    }
+    pub unsafe fn synth_table<const CG: usize>(_: &[f64], _: (&[f64], &[f64]), _: usize, _: usize, _: &mut [[[f64; W]; 4]; CG]) {
+        unreachable!()
+    }
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn synth<const CG: usize>(
+        _: &[[f64; 2]],
+        _: &[[[f64; 4]; CG]],
+        _: &[f64; W],
+        _: usize,
+        _: &[f64; W],
+        _: &[f64; W],
+        _: &mut [[[f64; W]; 4]; CG],
+    ) {
+        unreachable!()
+    }
+    pub unsafe fn synth2<const CG: usize>(
+        _: &[[f64; 2]],
+        _: &[[[f64; 4]; CG]],
+        _: [&[f64; W]; 2],
+        _: &[[f64; W]; 2],
+        _: &mut [[[[f64; W]; 4]; CG]; 2],
+    ) {
+        unreachable!()
+    }
+}
+
 #[cfg(not(target_arch = "x86_64"))]
 mod avx2 {
     use super::W;
@@ -2252,9 +2497,9 @@ mod tests {
     use crate::test_data::data;
 
 
-    /// The AVX2 kernels and the portable ones give the same bits: synthesis and analysis, one
-    /// and five channels (channel groups 4 + 1), a grid with φ0 ≠ 0, and l_max = 300 on
-    /// Gauss–Legendre, whose polar rings run the scaled phase.
+    /// The AVX2 and AVX-512 kernels and the portable ones give the same bits: synthesis and
+    /// analysis, one and five channels (channel groups 4 + 1), a grid with φ0 ≠ 0, and
+    /// l_max = 300 on Gauss–Legendre, whose polar rings run the scaled phase.
     #[test]
     fn simd_and_portable_kernels_agree_bit_for_bit() {
         if !avx2::available() {
@@ -2266,19 +2511,25 @@ mod tests {
         ];
         for (grid, l_max) in grids {
             let mut fast = ShtPlan::new(grid, l_max, true).unwrap();
+            let avx512 = fast.avx512;
             for c in [1, 5] {
                 let coeffs = data(fast.n_coeffs() * c, 7);
                 let samples = data(fast.grid().n_samples() * c, 11);
-                let mut out = [vec![0.0; samples.len()], vec![0.0; samples.len()]];
-                let mut back = [vec![0.0; coeffs.len()], vec![0.0; coeffs.len()]];
-                for (i, simd) in [true, false].into_iter().enumerate() {
-                    fast.simd = simd;
+                // portable, AVX2, and AVX-512 where the CPU has it
+                let levels = [(false, false), (true, false), (true, true)];
+                let mut out = vec![vec![0.0; samples.len()]; 3];
+                let mut back = vec![vec![0.0; coeffs.len()]; 3];
+                for (i, &(simd, wide)) in levels.iter().enumerate().take(if avx512 { 3 } else { 2 }) {
+                    (fast.simd, fast.avx512) = (simd, wide);
                     fast.synthesis(&coeffs, &mut out[i], c, Threads::Count(1)).unwrap();
                     fast.analysis(&samples, &mut back[i], c, Threads::Count(1)).unwrap();
                 }
-                fast.simd = true;
-                assert!(out[0].iter().zip(&out[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "synthesis, l_max {l_max}, c {c}");
-                assert!(back[0].iter().zip(&back[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "analysis, l_max {l_max}, c {c}");
+                (fast.simd, fast.avx512) = (true, avx512);
+                for i in 1..if avx512 { 3 } else { 2 } {
+                    let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same(&out[i], &out[0]), "synthesis, kernels {:?}, l_max {l_max}, c {c}", levels[i]);
+                    assert!(same(&back[i], &back[0]), "analysis, kernels {:?}, l_max {l_max}, c {c}", levels[i]);
+                }
             }
         }
     }
@@ -2311,7 +2562,7 @@ mod tests {
                 }
             }
             assert!(ShtPlan::one_shot(plan.grid.clone(), l_max, true).unwrap().plm.is_empty());
-            let simd = plan.simd;
+            let (simd, avx512) = (plan.simd, plan.avx512);
             for c in [1, 3] {
                 let coeffs = data(plan.n_coeffs() * c, 13);
                 let samples = data(plan.grid().n_samples() * c, 17);
@@ -2332,11 +2583,12 @@ mod tests {
                 (plan.plm, plan.plm_offs) = tables;
                 for kernel in [true, false] {
                     plan.simd = kernel && simd;
+                    plan.avx512 = kernel && avx512;
                     let table = run(&plan);
                     assert!(rel(&table.0, &reference.0) < 1e-13, "synthesis, l_max {l_max}, c {c}");
                     assert!(rel(&table.1, &reference.1) < 1e-13, "analysis, l_max {l_max}, c {c}");
                 }
-                plan.simd = simd;
+                (plan.simd, plan.avx512) = (simd, avx512);
             }
         }
     }
