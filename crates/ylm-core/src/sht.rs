@@ -158,6 +158,18 @@ impl std::fmt::Debug for ShtPlan {
     }
 }
 
+/// Which kernels a plan runs: (AVX2 + FMA, AVX-512 for synthesis), the best the CPU has, or
+/// fewer where the environment variable `YLM_SIMD` says `avx2` or `portable` (for timing one
+/// against the other: every level gives the same bits).
+fn kernel_levels() -> (bool, bool) {
+    let (simd, wide) = (avx2::available(), avx2::available() && avx512::available());
+    match std::env::var("YLM_SIMD").as_deref() {
+        Ok("portable") => (false, false),
+        Ok("avx2") => (simd, false),
+        _ => (simd, wide),
+    }
+}
+
 fn mlim(l_max: usize, rho: f64) -> usize {
     let lf = l_max as f64;
     let ofs = (0.01 * lf).max(100.0);
@@ -273,6 +285,7 @@ impl ShtPlan {
             })
             .collect();
         let ffts4 = ffts.iter().map(|f| RealFft4::new(f.len())).collect();
+        let kernels = kernel_levels();
         let nr = grid.n_rings();
         let block_rings = pairs
             .chunks(W)
@@ -299,8 +312,8 @@ impl ShtPlan {
             ffts,
             ffts4,
             ring_fft,
-            simd: avx2::available(),
-            avx512: avx2::available() && avx512::available(),
+            simd: kernels.0,
+            avx512: kernels.1,
             columns: Vec::new(),
             plm: Vec::new(),
             plm_offs: Vec::new(),
