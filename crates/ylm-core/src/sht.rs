@@ -162,7 +162,8 @@ impl std::fmt::Debug for ShtPlan {
 /// fewer where the environment variable `YLM_SIMD` says `avx2` or `portable` (for timing one
 /// against the other: every level gives the same bits).
 fn kernel_levels() -> (bool, bool) {
-    let (simd, wide) = (avx2::available(), avx2::available() && avx512::available());
+    // (avx512::available() includes AVX2 + FMA)
+    let (simd, wide) = (avx2::available(), avx512::available());
     match std::env::var("YLM_SIMD").as_deref() {
         Ok("portable") => (false, false),
         Ok("avx2") => (simd, false),
