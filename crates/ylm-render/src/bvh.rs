@@ -64,8 +64,10 @@
 //!
 //! A PRT bake casts hundreds of shadow rays from each vertex. [`Bvh::occluded_packet`]
 //! traverses [`PACKET`] such rays together (\[6\]): a node is read once for the packet, and
-//! its four boxes are tested against the eight rays in 8-wide SIMD (AVX2, chosen at run
-//! time). Sharing the origin makes the box test cheaper still: the plane offsets
+//! its four boxes are tested against the eight rays in 8-wide SIMD (AVX2, or AVX-512
+//! with two boxes at a time; chosen at run time, capped by the environment variable
+//! `YLM_SIMD=avx2|portable`; $1/\mathbf d$ and the `f32` range conditions are taken eight
+//! lanes at a time too). Sharing the origin makes the box test cheaper still: the plane offsets
 //! $b - o$ are the same for every ray, so only the products with $1/d$ are per ray, and
 //! the planes met first are chosen per ray by the sign of $1/d_c$. The lower planes always
 //! take the origin rounded up and the upper planes the origin rounded down, which is the
@@ -74,8 +76,9 @@
 //! Möller–Trumbore arithmetic, the origin's terms $\mathbf s = \mathbf o - \mathbf p_0$,
 //! $\mathbf q = \mathbf s \times \mathbf e_1$ and $\mathbf e_2 \cdot \mathbf q$ computed once
 //! per triangle; with three or more rays still live, all eight lanes at once in 4-wide
-//! `f64` AVX2 (the same multiplies, adds and division in the same order, no fused
-//! multiply-add), so every answer equals [`Bvh::occluded`]'s for that ray. A packet pays
+//! `f64` AVX2 (always, in one 8-wide register, with AVX-512; the same multiplies, adds and
+//! division in the same order, no fused multiply-add), so every answer equals
+//! [`Bvh::occluded`]'s for that ray, whichever kernel runs (tested kernel against kernel). A packet pays
 //! for its lanes' union of nodes; it pays off when its directions are close, as
 //! [`coherent_order`] arranges.
 //!
@@ -477,19 +480,30 @@ impl Bvh {
     /// `dirs`: (8, 3) `f64`, any length, not necessarily unit.
     #[inline]
     pub fn occluded_packet(&self, origin: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> u8 {
+        self.occluded_packet_with(packet_kernel(), origin, dirs, active, t_max)
+    }
+
+    /// [`Bvh::occluded_packet`] with `kernel` where it applies (the `f32` range conditions
+    /// hold), one ray at a time otherwise. `kernel` must be one the CPU runs
+    /// ([`packet_kernel`] or below).
+    #[inline(always)]
+    fn occluded_packet_with(&self, kernel: PacketKernel, origin: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> u8 {
         if self.nodes.is_empty() || self.tris.is_empty() || active == 0 {
             return 0;
         }
+        // The SIMD kernels take 1/d and the f32 range conditions of `traverse` lane by lane
+        // themselves; None: a lane fails them, and the rays go one at a time.
         #[cfg(target_arch = "x86_64")]
         {
-            // 1/d of the active lanes (1 for the others), and the f32 range conditions of
-            // `traverse` for every active lane.
-            let inv: [[f64; PACKET]; 3] =
-                std::array::from_fn(|c| std::array::from_fn(|k| if active >> k & 1 == 1 { 1.0 / dirs[k][c] } else { 1.0 }));
-            let fits = (0..3).all(|c| (0..PACKET).all(|k| fits_f32(origin[c], inv[c][k])));
-            if fits && std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: AVX2 is present (checked just above).
-                return unsafe { self.occluded_packet_avx2(origin, dirs, inv, active, t_max) };
+            let simd = match kernel {
+                // SAFETY: the caller passes Avx512 only where the CPU has AVX-512F and AVX2.
+                PacketKernel::Avx512 => unsafe { self.occluded_packet_avx512(origin, dirs, active, t_max) },
+                // SAFETY: the caller passes Avx2 only where the CPU has AVX2.
+                PacketKernel::Avx2 => unsafe { self.occluded_packet_avx2(origin, dirs, active, t_max) },
+                PacketKernel::Scalar => None,
+            };
+            if let Some(hit) = simd {
+                return hit;
             }
         }
         let mut hit = 0u8;
@@ -501,24 +515,65 @@ impl Bvh {
         hit
     }
 
+    /// The packet kernel in AVX2, or `None` where a lane fails the `f32` range conditions
+    /// ([`fits_f32`]); see the module docs, "Packets".
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn occluded_packet_avx2(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], inv: [[f64; PACKET]; 3], active: u8, t_max: f64) -> u8 {
+    unsafe fn occluded_packet_avx2(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> Option<u8> {
         use std::arch::x86_64::*;
-        let inv = inv.map(|v| v.map(|x| x as f32));
+        if !o.iter().all(|x| x.abs() < 1e30) {
+            return None;
+        }
+        // The directions in structure-of-arrays form, two halves of four lanes (zero in
+        // the inactive lanes), for the leaf test of many lanes at once.
+        let lane = |h: usize| {
+            let bit = |k: usize| if active >> (4 * h + k) & 1 == 1 { -1i64 } else { 0 };
+            _mm256_castsi256_pd(_mm256_setr_epi64x(bit(0), bit(1), bit(2), bit(3)))
+        };
+        let on = [lane(0), lane(1)];
+        let dsoa: [[__m256d; 2]; 3] = std::array::from_fn(|c| {
+            let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
+            [_mm256_and_pd(_mm256_loadu_pd(v.as_ptr()), on[0]), _mm256_and_pd(_mm256_loadu_pd(v.as_ptr().add(4)), on[1])]
+        });
+        let one = _mm256_set1_pd(1.0);
+        let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+        let mut inv = [_mm256_setzero_ps(); 3];
         // Per axis, when every active lane has the same sign of 1/d_c: the indices (into
         // the node's planes) of the planes met first and last.
-        let planes: [Option<(usize, usize)>; 3] = std::array::from_fn(|c| {
-            let neg = (0..PACKET).filter(|k| active >> k & 1 == 1).filter(|&k| inv[c][k] < 0.0).count();
-            if neg == 0 {
+        let mut planes: [Option<(usize, usize)>; 3] = [None; 3];
+        for c in 0..3 {
+            let mut half = [_mm_setzero_ps(); 2];
+            let mut neg = 0u8;
+            for h in 0..2 {
+                // 1/d_c of the active lanes (1 for the others), IEEE division as in the
+                // scalar code
+                let x = _mm256_div_pd(one, _mm256_blendv_pd(one, dsoa[c][h], on[h]));
+                // fits_f32: 1/d_c infinite or of magnitude in (1e-30, 1e30)
+                let a = _mm256_and_pd(x, abs);
+                let ok = _mm256_or_pd(
+                    _mm256_cmp_pd::<_CMP_EQ_OQ>(a, _mm256_set1_pd(f64::INFINITY)),
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(a, _mm256_set1_pd(1e-30)), _mm256_cmp_pd::<_CMP_LT_OQ>(a, _mm256_set1_pd(1e30))),
+                );
+                if _mm256_movemask_pd(ok) != 0xf {
+                    return None;
+                }
+                neg |= (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(x, _mm256_setzero_pd())) as u8) << (4 * h);
+                // rounded to f32 as `x as f32` does (to nearest)
+                half[h] = _mm256_cvtpd_ps(x);
+            }
+            inv[c] = _mm256_set_m128(half[1], half[0]);
+            let neg = neg & active;
+            planes[c] = if neg == 0 {
                 Some((c, 3 + c))
-            } else if neg == active.count_ones() as usize {
+            } else if neg == active {
                 Some((3 + c, c))
             } else {
                 None
-            }
-        });
-        let inv = inv.map(|v| _mm256_loadu_ps(v.as_ptr()));
+            };
+        }
         // 1/d × SLAB_SLACK for the far distances, as `Ray32::inv_far`
         let inv_far = inv.map(|v| _mm256_mul_ps(v, _mm256_set1_ps(SLAB_SLACK)));
         let (o_up, o_down) = (o.map(f32_up), o.map(f32_down));
@@ -526,12 +581,6 @@ impl Bvh {
         let tiny = _mm256_set1_ps(f32::MIN_POSITIVE);
         // Lanes whose rays are known to be occluded.
         let mut done = 0u8;
-        // The directions in structure-of-arrays form, two halves of four lanes (zero in
-        // the inactive lanes), for the leaf test of many lanes at once.
-        let dsoa: [[__m256d; 2]; 3] = std::array::from_fn(|c| {
-            let v: [f64; PACKET] = std::array::from_fn(|k| if active >> k & 1 == 1 { dirs[k][c] } else { 0.0 });
-            [_mm256_loadu_pd(v.as_ptr()), _mm256_loadu_pd(v.as_ptr().add(4))]
-        });
         let test_leaf = |first: usize, count: usize, mut lanes: u8, done: &mut u8| {
             for i in first..first + count {
                 let tri = &self.tris[i];
@@ -619,7 +668,7 @@ impl Bvh {
                     let s = n.child[k] as usize;
                     test_leaf(s, cnt as usize, hit, &mut done);
                     if done == active {
-                        return done;
+                        return Some(done);
                     }
                 } else {
                     stack[sp].write((n.child[k], hit));
@@ -627,7 +676,148 @@ impl Bvh {
                 }
             }
         }
-        done
+        Some(done)
+    }
+
+    /// [`Bvh::occluded_packet_avx2`] with AVX-512, or `None` where a lane fails the `f32`
+    /// range conditions ([`fits_f32`]). $1/\mathbf d$ and the range conditions are taken
+    /// eight lanes at a time; a node's four boxes are tested two at a time (16 `f32` lanes:
+    /// two children × eight rays), and a triangle against all eight rays in one register of
+    /// `f64` whatever the number of live lanes. The same operations in the same order as
+    /// the AVX2 kernel and the scalar test, so the same bits.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F (and AVX2).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2")]
+    unsafe fn occluded_packet_avx512(&self, o: [f64; 3], dirs: &[[f64; 3]; PACKET], active: u8, t_max: f64) -> Option<u8> {
+        use std::arch::x86_64::*;
+        if !o.iter().all(|x| x.abs() < 1e30) {
+            return None;
+        }
+        // The directions in structure-of-arrays form (zero in the inactive lanes).
+        let dsoa: [__m512d; 3] = std::array::from_fn(|c| {
+            let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
+            _mm512_maskz_loadu_pd(active, v.as_ptr())
+        });
+        let one = _mm512_set1_pd(1.0);
+        let mut inv32 = [_mm256_setzero_ps(); 3];
+        let mut planes: [Option<bool>; 3] = [None; 3];
+        let mut neg16: [__mmask16; 3] = [0; 3];
+        for c in 0..3 {
+            // 1/d_c of the active lanes (1 for the others), IEEE division as in the scalar code
+            let inv = _mm512_div_pd(one, _mm512_mask_blend_pd(active, one, dsoa[c]));
+            // fits_f32 for every lane: 1/d_c infinite or of magnitude in (1e-30, 1e30)
+            let a = _mm512_abs_pd(inv);
+            let ok = _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(a, _mm512_set1_pd(f64::INFINITY))
+                | (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(a, _mm512_set1_pd(1e-30)) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, _mm512_set1_pd(1e30)));
+            if ok != 0xff {
+                return None;
+            }
+            // Rounded to f32 as `x as f32` does (to nearest); within the range above no lane
+            // changes sign or becomes zero.
+            inv32[c] = _mm512_cvtpd_ps(inv);
+            // Per axis: whether every active lane has 1/d_c ≥ 0 (Some(false)), < 0
+            // (Some(true)), or the signs are mixed (None), as in the AVX2 kernel.
+            let neg = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(inv, _mm512_setzero_pd()) & active;
+            planes[c] = if neg == 0 {
+                Some(false)
+            } else if neg == active {
+                Some(true)
+            } else {
+                None
+            };
+            // sign bits of 1/d_c (of every lane), in both halves of 16
+            let sign = _mm512_test_epi64_mask(_mm512_castpd_si512(inv), _mm512_set1_epi64(i64::MIN)) as u16;
+            neg16[c] = sign | sign << 8;
+        }
+        // 1/d_c in both halves of 16 lanes (two children × eight rays).
+        let inv16: [__m512; 3] = inv32.map(|v| _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_castps_pd(v))));
+        let inv_far16 = inv16.map(|v| _mm512_mul_ps(v, _mm512_set1_ps(SLAB_SLACK)));
+        let (o_up, o_down) = (o.map(f32_up), o.map(f32_down));
+        let t_hi = _mm512_set1_ps(f32_up(t_max) * SLAB_SLACK);
+        let tiny = _mm512_set1_ps(f32::MIN_POSITIVE);
+        // Spread children (2p, 2p + 1) of a 4-lane vector over lanes 0–7 and 8–15.
+        let pair_idx = [
+            _mm512_setr_epi32(0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1),
+            _mm512_setr_epi32(2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3, 3),
+        ];
+        let mut done = 0u8;
+        let test_leaf = |first: usize, count: usize, mut lanes: u8, done: &mut u8| {
+            for i in first..first + count {
+                let tri = &self.tris[i];
+                let s = sub(o, tri.p0);
+                let q = cross(s, tri.e1);
+                let tq = dot(tri.e2, q);
+                // SAFETY: AVX-512F is present (this function's contract).
+                let hit = (unsafe { tri_lanes_avx512(tri, s, q, tq, &dsoa, t_max) }) & lanes;
+                *done |= hit;
+                lanes &= !hit;
+                if lanes == 0 {
+                    return;
+                }
+            }
+        };
+        let mut stack = [std::mem::MaybeUninit::<(u32, u8)>::uninit(); 3 * MAX_DEPTH + 8];
+        stack[0].write((0, active));
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            // SAFETY: every slot below `sp` was written (the root above, pushes below).
+            let (ni, entered) = stack[sp].assume_init();
+            let live = entered & !done;
+            if live == 0 {
+                continue;
+            }
+            let n = &self.nodes[ni as usize];
+            // Plane offsets b - o of the four children (lanes 0–3), rounded as in the AVX2
+            // kernel.
+            let diff: [__m512; 6] = std::array::from_fn(|i| {
+                let oc = if i < 3 { o_up[i] } else { o_down[i - 3] };
+                _mm512_castps128_ps512(_mm_sub_ps(_mm_load_ps(n.b[i].as_ptr()), _mm_set1_ps(oc)))
+            });
+            let mut hits = [0u8; 4];
+            for p in 0..2 {
+                let mut t0 = _mm512_setzero_ps();
+                let mut t1 = t_hi;
+                for c in 0..3 {
+                    let lo = _mm512_permutexvar_ps(pair_idx[p], diff[c]);
+                    let hi = _mm512_permutexvar_ps(pair_idx[p], diff[3 + c]);
+                    let (near, far) = match planes[c] {
+                        Some(false) => (_mm512_mul_ps(lo, inv16[c]), _mm512_mul_ps(hi, inv_far16[c])),
+                        Some(true) => (_mm512_mul_ps(hi, inv16[c]), _mm512_mul_ps(lo, inv_far16[c])),
+                        // Sign bit of 1/d_c set: the upper plane is met first.
+                        None => (
+                            _mm512_mul_ps(_mm512_mask_blend_ps(neg16[c], lo, hi), inv16[c]),
+                            _mm512_mul_ps(_mm512_mask_blend_ps(neg16[c], hi, lo), inv_far16[c]),
+                        ),
+                    };
+                    // max/min return the second operand on NaN: the interval stays.
+                    t0 = _mm512_max_ps(near, t0);
+                    t1 = _mm512_min_ps(far, t1);
+                }
+                let m = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(t0, _mm512_add_ps(t1, tiny));
+                hits[2 * p] = m as u8 & live;
+                hits[2 * p + 1] = (m >> 8) as u8 & live;
+            }
+            for k in 0..4 {
+                let hit = hits[k] & !done;
+                if hit == 0 || n.child[k] == EMPTY {
+                    continue;
+                }
+                let cnt = n.count[k];
+                if cnt > 0 {
+                    test_leaf(n.child[k] as usize, cnt as usize, hit, &mut done);
+                    if done == active {
+                        return Some(done);
+                    }
+                } else {
+                    stack[sp].write((n.child[k], hit));
+                    sp += 1;
+                }
+            }
+        }
+        Some(done)
     }
 
     /// The closest hit of the ray $\mathbf o + t\mathbf d$, $0 < t < t_{max}$, if any.
@@ -917,6 +1107,76 @@ unsafe fn tri_lanes_avx2(
     out
 }
 
+/// [`tri_lanes_avx2`] with the eight lanes in one AVX-512 register: the same operations
+/// in the same order, so each bit equals [`intersect_tri_from`]'s answer for that lane.
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tri_lanes_avx512(tri: &Tri, s: [f64; 3], q: [f64; 3], tq: f64, d: &[std::arch::x86_64::__m512d; 3], t_max: f64) -> u8 {
+    use std::arch::x86_64::*;
+    let e1 = tri.e1.map(|x| _mm512_set1_pd(x));
+    let e2 = tri.e2.map(|x| _mm512_set1_pd(x));
+    let s = s.map(|x| _mm512_set1_pd(x));
+    let q = q.map(|x| _mm512_set1_pd(x));
+    let (tq, t_max) = (_mm512_set1_pd(tq), _mm512_set1_pd(t_max));
+    let (zero, one, inf) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0), _mm512_set1_pd(f64::INFINITY));
+    let mul = |a, b| _mm512_mul_pd(a, b);
+    let add = |a, b| _mm512_add_pd(a, b);
+    let (dx, dy, dz) = (d[0], d[1], d[2]);
+    // p = d × e2, det = e1 · p (cross and dot as written in `cross` and `dot`)
+    let p = [
+        _mm512_sub_pd(mul(dy, e2[2]), mul(dz, e2[1])),
+        _mm512_sub_pd(mul(dz, e2[0]), mul(dx, e2[2])),
+        _mm512_sub_pd(mul(dx, e2[1]), mul(dy, e2[0])),
+    ];
+    let det = add(add(mul(e1[0], p[0]), mul(e1[1], p[1])), mul(e1[2], p[2]));
+    // det ≠ 0 and finite (false for NaN)
+    let ok = _mm512_cmp_pd_mask::<_CMP_NEQ_OQ>(det, zero) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(det), inf);
+    let inv = _mm512_div_pd(one, det);
+    let u = mul(add(add(mul(s[0], p[0]), mul(s[1], p[1])), mul(s[2], p[2])), inv);
+    let ok = ok & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(u, zero) & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u, one);
+    let v = mul(add(add(mul(dx, q[0]), mul(dy, q[1])), mul(dz, q[2])), inv);
+    let ok = ok & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(v, zero) & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(add(u, v), one);
+    let t = mul(tq, inv);
+    ok & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(t, zero) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(t, t_max)
+}
+
+/// The packet kernels [`Bvh::occluded_packet`] may run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PacketKernel {
+    /// One ray at a time ([`Bvh::occluded`]).
+    Scalar,
+    /// [`Bvh::occluded_packet_avx2`].
+    Avx2,
+    /// [`Bvh::occluded_packet_avx512`].
+    Avx512,
+}
+
+/// The best packet kernel this CPU has, capped by the environment variable `YLM_SIMD`
+/// (`avx2` or `portable`, as for the transforms; every kernel gives the same bits), read
+/// once.
+fn packet_kernel() -> PacketKernel {
+    static KERNEL: std::sync::OnceLock<PacketKernel> = std::sync::OnceLock::new();
+    *KERNEL.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            let avx512 = avx2 && std::arch::is_x86_feature_detected!("avx512f");
+            match std::env::var("YLM_SIMD").as_deref() {
+                Ok("portable") => PacketKernel::Scalar,
+                Ok("avx2") if avx2 => PacketKernel::Avx2,
+                _ if avx512 => PacketKernel::Avx512,
+                _ if avx2 => PacketKernel::Avx2,
+                _ => PacketKernel::Scalar,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        PacketKernel::Scalar
+    })
+}
+
 /// An order of `dirs` (unit vectors) in which consecutive directions are close: sorted by
 /// the Morton code of their octahedral map (Z. H. Cigolle et al., "A survey of efficient
 /// representations for independent unit vectors", JCGT 3(2), 2014, §3.2), so each run of
@@ -1023,6 +1283,16 @@ mod tests {
             });
             // SAFETY: AVX2 is present (checked above).
             let got = unsafe { tri_lanes_avx2(&tri, s, q, tq, &soa, t_max) };
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                let soa512 = std::array::from_fn(|c| {
+                    let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
+                    // SAFETY: AVX-512F is present (checked just above); v holds 8 values.
+                    unsafe { std::arch::x86_64::_mm512_loadu_pd(v.as_ptr()) }
+                });
+                // SAFETY: AVX-512F is present (checked above).
+                let wide = unsafe { tri_lanes_avx512(&tri, s, q, tq, &soa512, t_max) };
+                assert_eq!(wide, got, "case {r}: the AVX-512 and AVX2 leaf tests differ");
+            }
             for (k, d) in dirs.iter().enumerate() {
                 let want = intersect_tri_from(&tri, s, q, tq, *d, t_max);
                 assert_eq!(got >> k & 1 == 1, want, "case {r}, lane {k}: o {o:?}, d {d:?}, triangle {p:?}, t_max {t_max}");
@@ -1031,5 +1301,68 @@ mod tests {
             }
         }
         assert!(hits > 20_000 && misses > 20_000, "{hits} hits, {misses} misses: the test would prove little");
+    }
+
+    /// Every packet kernel the CPU runs (scalar, AVX2, AVX-512) gives each lane the answer
+    /// of [`Bvh::occluded`] for that ray, on a random soup, for coherent and random
+    /// packets, mixed and one-sign axes, zero direction components, partial masks and
+    /// finite `t_max`.
+    #[test]
+    fn packet_kernels_agree_with_one_ray_at_a_time() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut pos, mut tris) = (Vec::new(), Vec::new());
+        for f in 0..3000u32 {
+            let c = [unit(), unit(), unit()];
+            for _ in 0..3 {
+                pos.push(c.map(|x| x + 0.1 * (unit() - 0.5)));
+            }
+            tris.push([3 * f, 3 * f + 1, 3 * f + 2]);
+        }
+        let bvh = Bvh::new(&pos, &tris).unwrap();
+        let fib: Vec<[f64; 3]> = ylm_core::grid::fibonacci(256).chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        let order = coherent_order(&fib);
+        let mut kernels = vec![PacketKernel::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                kernels.push(PacketKernel::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("avx512f") {
+                kernels.push(PacketKernel::Avx512);
+            }
+        }
+        let (mut lanes, mut hits) = (0, 0);
+        for r in 0..3000usize {
+            let o = [unit(), unit(), unit()].map(|x| 1.4 * x - 0.2);
+            let mut dirs = [[0.0; 3]; PACKET];
+            let start = (r * 7 % 32) * PACKET;
+            for (k, d) in dirs.iter_mut().enumerate() {
+                *d = if r % 2 == 0 { fib[order[start + k] as usize] } else { [unit() - 0.5, unit() - 0.5, unit() - 0.5] };
+            }
+            if r % 5 == 0 {
+                dirs[r % PACKET][r % 3] = 0.0;
+                dirs[(r + 3) % PACKET][(r + 1) % 3] = -0.0;
+            }
+            if r % 11 == 0 {
+                dirs[(r + 1) % PACKET][r % 3] = 1e-35; // 1/d beyond f32: one ray at a time
+            }
+            let active = if r % 3 == 0 { 0xff } else { (unit() * 256.0) as u8 };
+            let t_max = if r % 4 == 1 { 0.05 + unit() } else { f64::INFINITY };
+            let want = (0..PACKET).fold(0u8, |m, k| m | ((active >> k & 1 == 1 && bvh.occluded(o, dirs[k], t_max)) as u8) << k);
+            for &kernel in &kernels {
+                let got = bvh.occluded_packet_with(kernel, o, &dirs, active, t_max);
+                assert_eq!(got, want, "packet {r}, {kernel:?}: {got:08b} against one ray at a time {want:08b}");
+            }
+            lanes += active.count_ones();
+            hits += want.count_ones();
+        }
+        assert!(hits > 2000 && lanes - hits > 2000, "{hits} hits of {lanes} lanes: the test would prove little");
+        eprintln!("packet kernels checked: {kernels:?}");
     }
 }
