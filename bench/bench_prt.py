@@ -18,6 +18,14 @@ Timed (median of ``--repeats`` runs, after one warm-up):
 - ``embree OCCLUDED``: embreex's any-hit query (``rtcOccluded1``) on float32 rays
   prepared outside the timing, one thread (embreex has no multithreaded entry point).
 
+Bake (``--bake-rays N``, default 1024; 0 skips it): the issue's benchmark, a shadowed bake
+at l_max 4 with N Fibonacci directions per vertex (``ylm.prt.transfer(mode="shadowed")``, one
+thread, wall time of the whole call: the packets of shadow rays and the sums), against
+Embree's ``rtcOccluded1`` on exactly the rays the bake casts (the directions above each
+vertex's tangent plane, from the same offset origins), float32 prepared outside the
+timing; the two are timed in turn (:func:`_common.interleaved_ms`), and the ratio is ylm's
+rays per second over Embree's. The occluded counts are printed to show that they agree.
+
 Shading: exit radiance of a 1920×1080 image of n = 25 float32 transfer vectors under a
 (25, 3) RGB light: ``ylm.prt.shade`` (a reshape to one (P, 25) @ (25, 3) BLAS call) against
 numpy's stacked ``T @ L`` and ``np.einsum``.
@@ -32,7 +40,7 @@ import time
 import numpy as np
 
 import ylm
-from _common import median_seconds as median_s
+from _common import interleaved_ms, median_seconds as median_s
 from ylm import prt
 
 try:
@@ -119,6 +127,52 @@ def visibility(mesh, per_vertex, repeats):
     return r, float(ref.mean()), agree, build, build_emb, rows
 
 
+def bake_rays(mesh, n_samples):
+    """The shadow rays of a shadowed bake with ``n_samples`` directions per vertex, as
+    ``TransferPlan`` casts them: origins (R, 3) and directions (R, 3), vertex by vertex, the
+    Fibonacci directions above the tangent plane (n · ω > 0) in sample order, from
+    x + ε n with ε = 1e-4 × the bounding-box diagonal; vertices with a zero normal cast
+    none."""
+    w = ylm.grid.fibonacci(n_samples).dirs
+    n = mesh.normals
+    keep = np.einsum("ij,ij->i", n, n) > 0
+    n, p = n[keep], mesh.vertices[keep]
+    eps = 1e-4 * np.linalg.norm(np.ptp(mesh.vertices, axis=0))
+    above = n @ w.T > 0  # (V, N)
+    vi, si = np.nonzero(above)  # row-major: vertex by vertex, samples in order
+    o = p[vi] + eps * n[vi]
+    return np.ascontiguousarray(o), np.ascontiguousarray(w[si])
+
+
+def bake(mesh, n_samples, repeats):
+    """The bake's wall time and rays/s against Embree's on the same rays (see the module
+    docs); returns printable rows."""
+    o, d = bake_rays(mesh, n_samples)
+    r = len(o)
+    bvh = prt.Bvh(mesh.vertices, mesh.faces)
+    ours = int(bvh.occluded(o, d).sum())
+    fns = {"ylm": lambda: prt.transfer(mesh, 4, mode="shadowed", n_samples=n_samples, threads=1)}
+    theirs = None
+    if ray_pyembree is not None:
+        tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+        wrap = ray_pyembree.RayMeshIntersector(tm)._scene
+        o32 = ((o - wrap.origin) * wrap.scale).astype(np.float32)
+        d32 = d.astype(np.float32)
+        theirs = int((np.asarray(wrap.scene.run(o32, d32, query="OCCLUDED")) != -1).sum())
+        fns["embree"] = lambda: wrap.scene.run(o32, d32, query="OCCLUDED")
+    ms = interleaved_ms(fns, repeats)
+    lines = [f"Bake: shadowed, l_max 4, {n_samples} directions per vertex: {r} shadow rays; "
+             f"occluded: ylm {ours}, Embree {theirs}", "",
+             "| 1 thread | wall time (s) | Mrays/s | ylm / Embree (rays/s) |", "|---|---:|---:|---:|"]
+    rate = {k: r / (v / 1e3) for k, v in ms.items()}
+    for k, label in (("ylm", "ylm.prt.transfer(mode='shadowed'), the whole bake"),
+                     ("embree", "embree OCCLUDED (rtcOccluded1, float32 prepared), the rays alone")):
+        if k in ms:
+            ratio = f"{rate['ylm'] / rate['embree']:.2f}" if "embree" in ms else "—"
+            lines.append(f"| {label} | {ms[k] / 1e3:.2f} | {rate[k] / 1e6:.2f} | {ratio if k == 'ylm' else ''} |")
+    return lines
+
+
 def shading(repeats):
     rng = np.random.default_rng(3)
     T = rng.standard_normal((1080, 1920, 25), dtype=np.float32)
@@ -140,6 +194,8 @@ def main():
     ap.add_argument("--rays", type=int, default=64, help="hemisphere rays per vertex (default 64)")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per row (median; default 3)")
     ap.add_argument("--no-shading", action="store_true", help="skip the shading table")
+    ap.add_argument("--bake-rays", type=int, default=1024,
+                    help="directions per vertex of the timed shadowed bake (default 1024; 0 skips it)")
     a = ap.parse_args()
     if a.mesh:
         mesh, name = prt.load_mesh(a.mesh), os.path.basename(a.mesh)
@@ -158,6 +214,9 @@ def main():
     print("|---|---:|---:|")
     for label, rate in rows:
         print(f"| {label} | {rate / 1e6:.2f} | {rate / base:.2f}× |")
+    if a.bake_rays > 0:
+        print()
+        print("\n".join(bake(mesh, a.bake_rays, a.repeats)))
     if not a.no_shading:
         print()
         srows = shading(a.repeats)

@@ -534,9 +534,10 @@ impl Bvh {
             _mm256_castsi256_pd(_mm256_setr_epi64x(bit(0), bit(1), bit(2), bit(3)))
         };
         let on = [lane(0), lane(1)];
+        // (built in registers: four stores read back as one vector stall on store forwarding)
         let dsoa: [[__m256d; 2]; 3] = std::array::from_fn(|c| {
-            let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
-            [_mm256_and_pd(_mm256_loadu_pd(v.as_ptr()), on[0]), _mm256_and_pd(_mm256_loadu_pd(v.as_ptr().add(4)), on[1])]
+            let d = |k: usize| dirs[k][c];
+            [_mm256_and_pd(_mm256_setr_pd(d(0), d(1), d(2), d(3)), on[0]), _mm256_and_pd(_mm256_setr_pd(d(4), d(5), d(6), d(7)), on[1])]
         });
         let one = _mm256_set1_pd(1.0);
         let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
@@ -696,9 +697,10 @@ impl Bvh {
             return None;
         }
         // The directions in structure-of-arrays form (zero in the inactive lanes).
+        // (built in registers: eight stores read back as one vector stall on store forwarding)
         let dsoa: [__m512d; 3] = std::array::from_fn(|c| {
-            let v: [f64; PACKET] = std::array::from_fn(|k| dirs[k][c]);
-            _mm512_maskz_loadu_pd(active, v.as_ptr())
+            let d = |k: usize| dirs[k][c];
+            _mm512_maskz_mov_pd(active, _mm512_setr_pd(d(0), d(1), d(2), d(3), d(4), d(5), d(6), d(7)))
         });
         let one = _mm512_set1_pd(1.0);
         let mut inv32 = [_mm256_setzero_ps(); 3];

@@ -321,6 +321,9 @@ pub struct TransferPlan {
     /// (N,): the sample indices in [`crate::bvh::coherent_order`], cast as packets of
     /// [`crate::bvh::PACKET`] shadow rays.
     packets: Vec<u32>,
+    /// (⌈N / 8⌉, 8, 3): the directions of each packet of `packets`, zero in the unused
+    /// lanes of the last one (so that they are never above a tangent plane).
+    packet_dirs: Vec<[[f64; 3]; PACKET]>,
     /// (N, n): $y_i(\omega_s)$
     sh: Vec<f64>,
     /// (K, 3) and (K,): a quadrature of the upper hemisphere about +z, exact for the
@@ -459,6 +462,10 @@ impl TransferPlan {
         plan.eval_xyz_into(&flat, &mut sh, None, Threads::Count(1))?;
         let samples: Vec<[f64; 3]> = flat.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
         let packets = crate::bvh::coherent_order(&samples);
+        let packet_dirs = packets
+            .chunks(PACKET)
+            .map(|chunk| std::array::from_fn(|k| chunk.get(k).map_or([0.0; 3], |&s| samples[s as usize])))
+            .collect();
         let a_hat = ylm_core::convolution::ZonalKernel::clamped_cosine(opts.l_max).a_hat().to_vec();
         Ok(TransferPlan {
             hemisphere: hemisphere_quadrature(opts.l_max),
@@ -473,6 +480,7 @@ impl TransferPlan {
             a_hat,
             samples,
             packets,
+            packet_dirs,
             sh,
             eval: plan,
             epsilon: opts.offset * mesh.diagonal(),
@@ -916,14 +924,11 @@ impl TransferPlan {
     /// (N,): cast as packets of nearby directions (the same answers as one ray at a time).
     fn occlusion(&self, o: [f64; 3], nrm: [f64; 3]) -> Vec<bool> {
         let mut occluded = vec![false; self.samples.len()];
-        for chunk in self.packets.chunks(PACKET) {
-            let mut dirs = [[0.0; 3]; PACKET];
-            let mut active = 0u8;
-            for (k, &s) in chunk.iter().enumerate() {
-                dirs[k] = self.samples[s as usize];
-                active |= ((dot(nrm, dirs[k]) > 0.0) as u8) << k;
-            }
-            let hit = active & self.bvh.occluded_packet(o, &dirs, active, f64::INFINITY);
+        for (chunk, dirs) in self.packets.chunks(PACKET).zip(&self.packet_dirs) {
+            // (the directions are read in place: a copy written and read back at once
+            // stalls on store forwarding)
+            let active = (0..PACKET).fold(0u8, |m, k| m | ((dot(nrm, dirs[k]) > 0.0) as u8) << k);
+            let hit = active & self.bvh.occluded_packet(o, dirs, active, f64::INFINITY);
             for (k, &s) in chunk.iter().enumerate() {
                 occluded[s as usize] = hit >> k & 1 == 1;
             }
