@@ -165,11 +165,11 @@ def bake(mesh, n_samples, repeats):
              f"occluded: ylm {ours}, Embree {theirs}", "",
              "| 1 thread | wall time (s) | Mrays/s | ylm / Embree (rays/s) |", "|---|---:|---:|---:|"]
     rate = {k: r / (v / 1e3) for k, v in ms.items()}
+    ratio = {"ylm": f"{rate['ylm'] / rate['embree']:.2f}" if "embree" in ms else "—", "embree": ""}
     for k, label in (("ylm", "ylm.prt.transfer(mode='shadowed'), the whole bake"),
                      ("embree", "embree OCCLUDED (rtcOccluded1, float32 prepared), the rays alone")):
         if k in ms:
-            ratio = f"{rate['ylm'] / rate['embree']:.2f}" if "embree" in ms else "—"
-            lines.append(f"| {label} | {ms[k] / 1e3:.2f} | {rate[k] / 1e6:.2f} | {ratio if k == 'ylm' else ''} |")
+            lines.append(f"| {label} | {ms[k] / 1e3:.2f} | {rate[k] / 1e6:.2f} | {ratio[k]} |")
     return lines
 
 

@@ -506,6 +506,8 @@ impl Bvh {
                 return hit;
             }
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = kernel;
         let mut hit = 0u8;
         for k in 0..PACKET {
             if active >> k & 1 == 1 && self.occluded(origin, dirs[k], t_max) {
@@ -1147,6 +1149,7 @@ unsafe fn tri_lanes_avx512(tri: &Tri, s: [f64; 3], q: [f64; 3], tq: f64, d: &[st
 
 /// The packet kernels [`Bvh::occluded_packet`] may run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 enum PacketKernel {
     /// One ray at a time ([`Bvh::occluded`]).
     Scalar,
