@@ -2,14 +2,19 @@
 //! bench/bench_sht.py). `LS=256,1024 cargo run --release -p ylm-core --example sht_timing`
 //! prints the median of 5 runs per l_max on the Gauss–Legendre grid (l_max+1) × (2 l_max+2),
 //! 1 thread, one channel, and the relative round-trip error. `GRID=dh` times the
-//! Driscoll–Healy grid (2 l_max + 2) × (2 l_max + 2) instead.
+//! Driscoll–Healy grid (2 l_max + 2) × (2 l_max + 2) instead; `MIN=1` prints the fastest run
+//! instead of the median.
 use std::time::Instant;
 use ylm_core::grid::{GridKind, RingGrid};
 use ylm_core::parallel::Threads;
 use ylm_core::sht::ShtPlan;
 
+/// The median, or with `MIN=1` the fastest run (on a shared, noisy host the least disturbed).
 fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    if std::env::var("MIN").as_deref() == Ok("1") {
+        return t[0];
+    }
     t[t.len() / 2]
 }
 

@@ -1177,21 +1177,53 @@ impl ShtPlan {
         // lane-wise partial sums [k][channel][S re, S im, T re, T im][4 lanes]
         let mut part = vec![[[[0.0f64; 4]; 4]; CG]; col.kmax + 1];
         let lam0 = self.sq.sq[2 * m + 3];
-        for (bi, sd) in seeds.iter().enumerate() {
+        let plain = |sd: &[Scaled; W]| sd.iter().all(|s| s.exp == 0);
+        let mut bi = 0;
+        while bi < seeds.len() {
+            let sd = &seeds[bi];
             let Some((b0, b1)) = self.active_block(bi, m) else {
+                bi += 1;
                 continue;
             };
+            // the inputs of a ring pair at order m lie a ring's row apart: cache misses the
+            // hardware prefetchers do not foresee (9 % of GL 1024 analysis), so fetch those
+            // of the blocks after the next while this one runs
+            let off = (m * c + ch0) * 2;
+            for ahead in [bi + 2, bi + 3] {
+                if let Some(rings) = self.block_rings.get(ahead) {
+                    for &r in rings.iter().flatten() {
+                        prefetch(g, r * per_r + off);
+                    }
+                }
+            }
             let (z, t) = self.lanes_zt(b0);
             // the odd part scaled by z: λ_k stands for P̄_{m+2k+1} / z
             let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &z);
-            let start = if sd.iter().all(|s| s.exp == 0) {
+            if CG <= 2 && self.simd && self.avx512 && plain(sd) {
+                // two blocks at once where both start unscaled (as in synthesis); with more
+                // channels one block's FMAs already hide the recurrence's latency
+                if let Some((c0, c1)) = seeds.get(bi + 1).filter(|s| plain(s)).and_then(|_| self.active_block(bi + 1, m)) {
+                    let (z2, t2) = self.lanes_zt(c0);
+                    let x2 = self.block_inputs::<CG>((c0, c1), m, ch0, c, (g, per_r), &z2);
+                    let l0 = [sd.map(|s| s.mant * lam0), seeds[bi + 1].map(|s| s.mant * lam0)];
+                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    unsafe { avx512::anal2::<CG>(&col.rec, [&t, &t2], [&x, &x2], &l0, &mut part) };
+                    bi += 2;
+                    continue;
+                }
+            }
+            bi += 1;
+            let start = if plain(sd) {
                 Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
             } else {
                 // (as in synthesis: the body inlined into this SIMD context)
                 scaled_phase(&col.rec, &t, sd, lam0, col.kmax, #[inline(always)] |k, v| anal_visit::<CG>(&mut part[k], &x, v))
             };
             if let Some((k0, l0, l1)) = start {
-                if self.simd {
+                if self.simd && self.avx512 {
+                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    unsafe { avx512::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
+                } else if self.simd {
                     // SAFETY: `simd` is set only where avx2::available() said so.
                     unsafe { avx2::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
                 } else {
@@ -1263,6 +1295,10 @@ impl ShtPlan {
                 off: (m * c + ch0) * 2,
             };
             match (self.simd, first) {
+                // SAFETY: `avx512` is set only where avx512::available() said so.
+                (true, true) if self.avx512 => unsafe { avx512::anal_table::<CG, true>(tab, &inputs, part) },
+                // SAFETY: as above.
+                (true, false) if self.avx512 => unsafe { avx512::anal_table::<CG, false>(tab, &inputs, part) },
                 // SAFETY: `simd` is set only where avx2::available() said so.
                 (true, true) => unsafe { avx2::anal_table::<CG, true>(tab, &inputs, part) },
                 // SAFETY: as above.
@@ -2098,7 +2134,7 @@ mod avx2 {
     /// lanes 0–3 and 4–7 of north + south (re, im) and north − south (re, im). The same
     /// sums as the scalar gather (same bits), without its stores and reloads.
     #[inline(always)]
-    unsafe fn gather<const CG: usize>(x: &BlockInputs<'_>) -> ([[__m256d; 4]; CG], [[__m256d; 4]; CG]) {
+    pub(super) unsafe fn gather<const CG: usize>(x: &BlockInputs<'_>) -> ([[__m256d; 4]; CG], [[__m256d; 4]; CG]) {
         let (per_r, off) = (x.per_r, x.off);
         assert!(off + 2 * CG <= per_r);
         assert!(x.rings.iter().flatten().all(|&r| (r + 1) * per_r <= x.g.len()));
@@ -2423,6 +2459,206 @@ mod avx512 {
             }
         }
     }
+
+    /// [`super::anal_kernel`] with the 8 lanes of a block in one register. The four-lane
+    /// partial sums of two q at once fill one register, [q | q + 1], and λ is spread as
+    /// [λ0..4 | λ0..4] and [λ4..8 | λ4..8]. So each partial sum takes lanes 0–3, then lanes
+    /// 4–7, as in [`super::avx2::anal`]: the same bits, with half the loads, stores and FMAs.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn anal<const CG: usize>(
+        rec: &[[f64; 2]],
+        t: &[f64; W],
+        x: &[[[f64; W]; 4]; CG],
+        k0: usize,
+        l0: &[f64; W],
+        l1: &[f64; W],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let kmax = part.len() - 1;
+        assert!(k0 <= kmax && rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        let pp = part.as_mut_ptr() as *mut f64;
+        // SAFETY: all lane arrays hold W = 8 values; part has kmax + 1 rows of 16 CG values
+        // and rec at least kmax rows of 2 (asserted above).
+        unsafe {
+            let tv = _mm512_loadu_pd(t.as_ptr());
+            let mut p0 = _mm512_loadu_pd(l0.as_ptr());
+            let mut p1 = _mm512_loadu_pd(l1.as_ptr());
+            let xs = pairs::<CG>(x);
+            let mut k = k0;
+            loop {
+                accumulate::<CG>(pp.add(k * 16 * CG), p0, &xs);
+                if k == kmax {
+                    break;
+                }
+                let r = rp.add(2 * k);
+                let n = _mm512_fmadd_pd(_mm512_fmadd_pd(_mm512_set1_pd(*r), tv, _mm512_set1_pd(*r.add(1))), p0, p1);
+                p1 = p0;
+                p0 = n;
+                k += 1;
+            }
+        }
+    }
+
+    /// [`anal`] of two blocks at once, both from k = 0 with λ_{−1} = 0: per k the first
+    /// block's terms, then the second's, the order of [`anal`] on one block after the other
+    /// (the same bits). Two independent recurrences hide the latency of the FMAs.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn anal2<const CG: usize>(
+        rec: &[[f64; 2]],
+        t: [&[f64; W]; 2],
+        x: [&[[[f64; W]; 4]; CG]; 2],
+        l0: &[[f64; W]; 2],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let kmax = part.len() - 1;
+        assert!(rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        let pp = part.as_mut_ptr() as *mut f64;
+        // SAFETY: as in `anal`.
+        unsafe {
+            let tv = [_mm512_loadu_pd(t[0].as_ptr()), _mm512_loadu_pd(t[1].as_ptr())];
+            let mut p0 = [_mm512_loadu_pd(l0[0].as_ptr()), _mm512_loadu_pd(l0[1].as_ptr())];
+            let mut p1 = [_mm512_setzero_pd(); 2];
+            let xs = [pairs::<CG>(x[0]), pairs::<CG>(x[1])];
+            let mut k = 0;
+            loop {
+                let row = pp.add(k * 16 * CG);
+                let (la, ha) = spread(p0[0]);
+                let (lb, hb) = spread(p0[1]);
+                for g in 0..CG {
+                    for h in 0..2 {
+                        let ptr = row.add(g * 16 + h * 8);
+                        let v = _mm512_fmadd_pd(la, xs[0][g][h][0], _mm512_loadu_pd(ptr));
+                        let v = _mm512_fmadd_pd(ha, xs[0][g][h][1], v);
+                        let v = _mm512_fmadd_pd(lb, xs[1][g][h][0], v);
+                        _mm512_storeu_pd(ptr, _mm512_fmadd_pd(hb, xs[1][g][h][1], v));
+                    }
+                }
+                if k == kmax {
+                    break;
+                }
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm512_set1_pd(*r), _mm512_set1_pd(*r.add(1)));
+                for h in 0..2 {
+                    let n = _mm512_fmadd_pd(_mm512_fmadd_pd(ra, tv[h], rb), p0[h], p1[h]);
+                    p1[h] = p0[h];
+                    p0[h] = n;
+                }
+                k += 1;
+            }
+        }
+    }
+
+    /// λ as [λ0..4 | λ0..4] and [λ4..8 | λ4..8].
+    #[inline(always)]
+    unsafe fn spread(p: __m512d) -> (__m512d, __m512d) {
+        (_mm512_shuffle_f64x2::<0x44>(p, p), _mm512_shuffle_f64x2::<0xEE>(p, p))
+    }
+
+    /// A block's inputs per channel as [q pair][lanes 0–3, lanes 4–7], each register
+    /// [x_q | x_{q+1}] on those four lanes.
+    #[inline(always)]
+    unsafe fn pairs<const CG: usize>(x: &[[[f64; W]; 4]; CG]) -> [[[__m512d; 2]; 2]; CG] {
+        // SAFETY: each x[g][q] holds W = 8 values.
+        unsafe {
+            let join = |a: &[f64; W], b: &[f64; W], h: usize| {
+                let lo = _mm512_castpd256_pd512(_mm256_loadu_pd(a.as_ptr().add(h)));
+                _mm512_insertf64x4::<1>(lo, _mm256_loadu_pd(b.as_ptr().add(h)))
+            };
+            let mut xs = [[[_mm512_setzero_pd(); 2]; 2]; CG];
+            for g in 0..CG {
+                for h in 0..2 {
+                    xs[g][h] = [join(&x[g][2 * h], &x[g][2 * h + 1], 0), join(&x[g][2 * h], &x[g][2 * h + 1], 4)];
+                }
+            }
+            xs
+        }
+    }
+
+    /// One degree step of [`anal`]: row[g][q] += λ x[g][q], lanes 0–3 then 4–7.
+    #[inline(always)]
+    unsafe fn accumulate<const CG: usize>(row: *mut f64, p0: __m512d, xs: &[[[__m512d; 2]; 2]; CG]) {
+        // SAFETY: the caller's row holds 16 CG values.
+        unsafe {
+            let (lo, hi) = spread(p0);
+            for g in 0..CG {
+                for h in 0..2 {
+                    let ptr = row.add(g * 16 + h * 8);
+                    let v = _mm512_fmadd_pd(lo, xs[g][h][0], _mm512_loadu_pd(ptr));
+                    _mm512_storeu_pd(ptr, _mm512_fmadd_pd(hi, xs[g][h][1], v));
+                }
+            }
+        }
+    }
+
+    /// [`super::anal_table_kernel`] ([`super::avx2::anal_table`] with the two sums (re, im)
+    /// of a channel in one register, the table's four lanes loaded twice over: the same bits).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F and FMA ([`available`]).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
+        tab: &[f64],
+        x: &super::BlockInputs<'_>,
+        part: &mut [[[[f64; 4]; 2]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let len = part.len();
+        assert!(tab.len() >= len * W);
+        let (tp, pp) = (tab.as_ptr(), part.as_mut_ptr() as *mut f64);
+        // SAFETY: tab holds len rows of W values, part len rows of 8 CG (asserted); the
+        // inputs' reads are checked by `gather`.
+        unsafe {
+            let (xa, xb) = super::avx2::gather::<CG>(x);
+            let join = |a: __m256d, b: __m256d| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(a), b);
+            // [q pair: even, odd][channel][lanes 0–3, 4–7]
+            let mut xs = [[[_mm512_setzero_pd(); 2]; CG]; 2];
+            for (e, xe) in xs.iter_mut().enumerate() {
+                for g in 0..CG {
+                    xe[g] = [join(xa[g][2 * e], xa[g][2 * e + 1]), join(xb[g][2 * e], xb[g][2 * e + 1])];
+                }
+            }
+            #[inline(always)]
+            unsafe fn one<const CG: usize, const FIRST: bool>(
+                xs: &[[__m512d; 2]; CG],
+                tp: *const f64,
+                pp: *mut f64,
+                j: usize,
+            ) {
+                // SAFETY: as in the caller.
+                unsafe {
+                    let pa = _mm512_broadcast_f64x4(_mm256_loadu_pd(tp.add(j * W)));
+                    let pb = _mm512_broadcast_f64x4(_mm256_loadu_pd(tp.add(j * W + 4)));
+                    let row = pp.add(j * 8 * CG);
+                    for g in 0..CG {
+                        let ptr = row.add(g * 8);
+                        let old = if FIRST { _mm512_setzero_pd() } else { _mm512_loadu_pd(ptr) };
+                        let v = _mm512_fmadd_pd(pa, xs[g][0], old);
+                        _mm512_storeu_pd(ptr, _mm512_fmadd_pd(pb, xs[g][1], v));
+                    }
+                }
+            }
+            let mut j = 0;
+            while j + 1 < len {
+                one::<CG, FIRST>(&xs[0], tp, pp, j);
+                one::<CG, FIRST>(&xs[1], tp, pp, j + 1);
+                j += 2;
+            }
+            if j < len {
+                one::<CG, FIRST>(&xs[0], tp, pp, j);
+            }
+        }
+    }
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -2452,6 +2688,34 @@ mod avx512 {
         _: [&[f64; W]; 2],
         _: &[[f64; W]; 2],
         _: &mut [[[[f64; W]; 4]; CG]; 2],
+    ) {
+        unreachable!()
+    }
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn anal<const CG: usize>(
+        _: &[[f64; 2]],
+        _: &[f64; W],
+        _: &[[[f64; W]; 4]; CG],
+        _: usize,
+        _: &[f64; W],
+        _: &[f64; W],
+        _: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        unreachable!()
+    }
+    pub unsafe fn anal2<const CG: usize>(
+        _: &[[f64; 2]],
+        _: [&[f64; W]; 2],
+        _: [&[[[f64; W]; 4]; CG]; 2],
+        _: &[[f64; W]; 2],
+        _: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        unreachable!()
+    }
+    pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
+        _: &[f64],
+        _: &super::BlockInputs<'_>,
+        _: &mut [[[[f64; 4]; 2]; CG]],
     ) {
         unreachable!()
     }
@@ -2526,7 +2790,7 @@ mod tests {
         for (grid, l_max) in grids {
             let mut fast = ShtPlan::new(grid, l_max, true).unwrap();
             let avx512 = fast.avx512;
-            for c in [1, 5] {
+            for c in [1, 3, 6] {
                 let coeffs = data(fast.n_coeffs() * c, 7);
                 let samples = data(fast.grid().n_samples() * c, 11);
                 // portable, AVX2, and AVX-512 where the CPU has it
