@@ -50,8 +50,11 @@
 //! with an extra exponent (legendre.rs `Scaled`) until it is representable, so nothing
 //! underflows to $l_{max} \ge 4096$. Rings where $\bar P_l^m < 10^{-150}$ for all $l \le L$
 //! are skipped: $m > L\sin\theta + \max(100, L/100)$ (the criterion of libsharp / ducc0,
-//! \[1\]). The kernels run on 8 ring pairs at once, in AVX2 + FMA intrinsics where the CPU
-//! has them (module `avx2`); the portable code does the same operations in the same order.
+//! \[1\]). The kernels run on 8 ring pairs at once, in AVX-512 or AVX2 + FMA intrinsics where
+//! the CPU has them (modules `avx512`, `avx2`); the portable code does the same operations in
+//! the same order, so every level gives the same bits. (Analysis keeps four-lane partial sums,
+//! the two halves of a block added in turn; the AVX-512 kernels hold two of those sums in one
+//! register, [q | q + 1], against λ spread as [λ0..4 | λ0..4] and [λ4..8 | λ4..8].)
 //! The tables of a column ($a_k, b_k$, $D_k$, $\epsilon_l$) are computed by the plan once
 //! when all of them fit `COLUMN_TABLE_BYTES` (to l_max ≈ 1260), else per call and column.
 //!
@@ -79,7 +82,7 @@ use crate::grid::RingGrid;
 use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
-use crate::fft::lanes::{LaneBufs, RealFft4, Z};
+use crate::fft::lanes::{LaneBufs, RealFftLanes, Z};
 use crate::fft::{Planner, RealFft};
 use rustfft::num_complex::Complex;
 use std::collections::HashMap;
@@ -112,8 +115,8 @@ pub struct ShtPlan {
     sq: SqrtTables,
     /// one real FFT plan per ring length, and the plan of each ring (an index into `ffts`)
     ffts: Vec<RealFft>,
-    /// the same lengths four rings at a time, where [`RealFft4`] takes them
-    ffts4: Vec<Option<RealFft4>>,
+    /// the same lengths eight rings at a time, where [`RealFftLanes`] takes them
+    ffts_lanes: Vec<Option<RealFftLanes>>,
     ring_fft: Vec<usize>,
     /// whether the AVX2 + FMA kernels run (same bits as the portable ones)
     simd: bool,
@@ -158,7 +161,7 @@ impl std::fmt::Debug for ShtPlan {
     }
 }
 
-/// Which kernels a plan runs: (AVX2 + FMA, AVX-512 for synthesis), the best the CPU has, or
+/// Which kernels a plan runs: (AVX2 + FMA, AVX-512), the best the CPU has, or
 /// fewer where the environment variable `YLM_SIMD` says `avx2` or `portable` (for timing one
 /// against the other: every level gives the same bits).
 fn kernel_levels() -> (bool, bool) {
@@ -285,7 +288,7 @@ impl ShtPlan {
                 })
             })
             .collect();
-        let ffts4 = ffts.iter().map(|f| RealFft4::new(f.len())).collect();
+        let ffts_lanes = ffts.iter().map(|f| RealFftLanes::new(f.len())).collect();
         let kernels = kernel_levels();
         let nr = grid.n_rings();
         let block_rings = pairs
@@ -311,7 +314,7 @@ impl ShtPlan {
             rho,
             seed_ratio,
             ffts,
-            ffts4,
+            ffts_lanes,
             ring_fft,
             simd: kernels.0,
             avx512: kernels.1,
@@ -851,9 +854,9 @@ impl ShtPlan {
     }
 
     /// The four-lane FFT of the rings `rings`, where they share one length it takes.
-    fn lanes_fft(&self, rings: std::ops::Range<usize>) -> Option<&RealFft4> {
+    fn lanes_fft(&self, rings: std::ops::Range<usize>) -> Option<&RealFftLanes> {
         let i = self.ring_fft[rings.start];
-        let f = self.ffts4[i].as_ref()?;
+        let f = self.ffts_lanes[i].as_ref()?;
         rings.clone().all(|r| self.ring_fft[r] == i).then_some(f)
     }
 
@@ -875,7 +878,7 @@ impl ShtPlan {
         let run = |bufs: &mut LaneBufs, (r0, out): (usize, &mut [f64])| {
             let rings = r0..(r0 + RG).min(nr);
             if let Some(f4) = self.lanes_fft(rings.clone()) {
-                // every ring of the group one length: four signals (ring, channel) at a time
+                // every ring of the group one length: eight signals (ring, channel) at a time
                 let n = f4.len();
                 let phases: Vec<_> = rings.clone().map(|r| ring_phases(self.grid.phi0[r], l_max)).collect();
                 let mut one = Vec::new();
@@ -1000,7 +1003,7 @@ impl ShtPlan {
         for_chunks(threads, &mut g[..nr * per_r], per_r * RG, || LaneBufs::new(n_max), |gi, group, bufs| {
             let rings = gi * RG..gi * RG + group.len() / per_r;
             if let Some(f4) = self.lanes_fft(rings.clone()) {
-                // every ring of the group one length: four signals (ring, channel) at a time
+                // every ring of the group one length: eight signals (ring, channel) at a time
                 let n = f4.len();
                 let ring: Vec<_> = rings
                     .map(|r| {

@@ -1,8 +1,10 @@
-//! Real FFTs of four signals of one length at once, one signal per SIMD lane.
+//! Real FFTs of eight signals of one length at once, one signal per SIMD lane.
 //!
 //! The rings of a ring grid share their length, so their FFTs can run side by side: each
-//! complex value holds four lanes, `Z { re: [f64; 4], im: [f64; 4] }`, and every operation
-//! of the transform is one vector operation over the four signals. Unlike one transform at a
+//! complex value holds eight lanes, `Z { re: [f64; 8], im: [f64; 8] }`, and every operation
+//! of the transform is one vector operation over the eight signals: one AVX-512 register, or
+//! two AVX2 ones (eight lanes measured faster than four with AVX2 too: 4.4 against 5.6 µs per
+//! signal at n = 2050, the twiddles loaded once per eight signals). Unlike one transform at a
 //! time, this needs no shuffles, and a radix of any size vectorises as well as 2 or 4: the
 //! 13-point butterflies of n_phi = 130 (l_max 64 on Gauss–Legendre) run as fast per point as
 //! the radix-4 ones.
@@ -17,16 +19,17 @@
 //! prime factor above [`MAX_PRIME`] are left to [`super::RealFft`].
 //!
 //! The lanes never mix: each lane's result is that of its signal alone, whatever the others
-//! hold, and the same for the AVX2 and portable builds (one fixed order of operations; the
-//! odd butterflies' multiply-adds are fused in both).
+//! hold, and the same for the AVX-512, AVX2 and portable builds (one fixed order of
+//! operations; the odd butterflies' multiply-adds are fused in all). `YLM_SIMD=avx2` caps the
+//! level at AVX2, as for the transforms' kernels.
 //!
 //! Swarztrauber, P. N. (1982), "Vectorizing the FFTs", in Parallel Computations, ed.
 //! G. Rodrigue, Academic Press, 51–83.
 use std::f64::consts::PI;
 
 /// Signals per batch.
-pub(crate) const LANES: usize = 4;
-/// The largest prime factor [`RealFft4`] takes. An odd-prime butterfly costs ~p real
+pub(crate) const LANES: usize = 8;
+/// The largest prime factor [`RealFftLanes`] takes. An odd-prime butterfly costs ~p real
 /// products per point and lane, which at p ≤ 43 is still below one transform at a time.
 pub(crate) const MAX_PRIME: usize = 43;
 
@@ -121,8 +124,8 @@ struct Pass {
     roots: Vec<(f64, f64)>,
 }
 
-/// The complex DFT of one length on four lanes, both directions.
-struct Cfft4 {
+/// The complex DFT of one length on [`LANES`] lanes, both directions.
+struct CfftLanes {
     n: usize,
     passes: Vec<Pass>,
 }
@@ -153,7 +156,7 @@ fn factors(mut n: usize) -> Option<Vec<usize>> {
     Some(f)
 }
 
-impl Cfft4 {
+impl CfftLanes {
     fn new(n: usize) -> Option<Self> {
         let mut l1 = 1;
         let mut passes = Vec::new();
@@ -177,12 +180,21 @@ impl Cfft4 {
             passes.push(Pass { p, l1, ido, tw, roots });
             l1 *= p;
         }
-        Some(Cfft4 { n, passes })
+        Some(CfftLanes { n, passes })
     }
 
     /// In place on `x` (n), with `scratch` (n); `INV`: the sign of the exponent is +.
     #[inline(always)]
     fn process<const INV: bool>(&self, x: &mut [Z], scratch: &mut [Z]) {
+        if !self.process_to::<INV>(x, scratch) {
+            x.copy_from_slice(&scratch[..self.n]);
+        }
+    }
+
+    /// [`Self::process`] without the last copy: true where the result is in x, false where
+    /// it is in `scratch[..n]`.
+    #[inline(always)]
+    fn process_to<const INV: bool>(&self, x: &mut [Z], scratch: &mut [Z]) -> bool {
         let n = self.n;
         assert!(x.len() == n && scratch.len() >= n);
         let scratch = &mut scratch[..n];
@@ -195,9 +207,7 @@ impl Cfft4 {
             }
             in_x = !in_x;
         }
-        if !in_x {
-            x.copy_from_slice(scratch);
-        }
+        in_x
     }
 }
 
@@ -360,17 +370,19 @@ impl Z {
     }
 }
 
-/// The real ↔ half-complex DFT of even length n on four lanes, with [`super::RealFft`]'s
+/// The real ↔ half-complex DFT of even length n on [`LANES`] lanes, with [`super::RealFft`]'s
 /// conventions and split: one complex transform of length n/2 on $z_j = x_{2j} + i x_{2j+1}$.
-pub(crate) struct RealFft4 {
+pub(crate) struct RealFftLanes {
     n: usize,
-    c: Cfft4,
+    c: CfftLanes,
     /// w^k = e^{−2πik/n}, k = 0..=n/4
     tw: Vec<(f64, f64)>,
     simd: bool,
+    /// AVX-512 (the same operations per lane: the same bits)
+    wide: bool,
 }
 
-impl RealFft4 {
+impl RealFftLanes {
     /// The plan for length n, or None where n is odd, n/2 has a prime factor above
     /// [`MAX_PRIME`], or none above 7 (rustfft's AVX2 passes take those lengths one signal at
     /// a time faster: 256 in 300 ns per signal here, against 340–430 ns).
@@ -386,12 +398,12 @@ impl RealFft4 {
         if n % 2 == 1 || n < 2 {
             return None;
         }
-        let c = Cfft4::new(n / 2)?;
+        let c = CfftLanes::new(n / 2)?;
         let tw = (0..=n / 4).map(|k| {
             let (c, s) = root(k, n);
             (c, -s)
         }).collect();
-        Some(RealFft4 { n, c, tw, simd: simd_available() })
+        Some(RealFftLanes { n, c, tw, simd: simd_available(), wide: wide_available() })
     }
 
     /// The length n.
@@ -402,7 +414,10 @@ impl RealFft4 {
     /// `z` (n/2): $z_j = x_{2j} + i x_{2j+1}$ per lane, overwritten → `out` (n/2 + 1):
     /// X_k = Σ_j x_j e^{−2πijk/n}. `scratch`: n/2.
     pub(crate) fn forward(&self, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
-        if self.simd {
+        if self.simd && self.wide {
+            // SAFETY: `wide` is set only where the CPU has AVX-512F.
+            unsafe { forward_avx512(self, z, out, scratch) }
+        } else if self.simd {
             // SAFETY: `simd` is set only where the CPU has AVX2.
             unsafe { forward_avx2(self, z, out, scratch) }
         } else {
@@ -413,7 +428,10 @@ impl RealFft4 {
     /// `spec` (n/2 + 1) → `z` (n/2): the unnormalised inverse, $x_{2j} + i x_{2j+1}$ per
     /// lane (Im X_0 and Im X_{n/2} ignored). `scratch`: n/2.
     pub(crate) fn inverse(&self, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
-        if self.simd {
+        if self.simd && self.wide {
+            // SAFETY: as in forward.
+            unsafe { inverse_avx512(self, spec, z, scratch) }
+        } else if self.simd {
             // SAFETY: as in forward.
             unsafe { inverse_avx2(self, spec, z, scratch) }
         } else {
@@ -421,7 +439,7 @@ impl RealFft4 {
         }
     }
 
-    /// Forward transforms of `count` signals, four at a time, in `bufs` (from
+    /// Forward transforms of `count` signals, [`LANES`] at a time, in `bufs` (from
     /// [`LaneBufs::new`] with n_max ≥ n). `input(s, l, z)` writes signal s into lane l of `z`
     /// (n/2 values, [`Z::put_samples`]); `out(s, l, spec)` reads lane l of its spectrum
     /// (n/2 + 1 values). Lanes past `count` hold stale finite values, which never reach the
@@ -448,7 +466,7 @@ impl RealFft4 {
         }
     }
 
-    /// Inverse transforms of `count` signals, four at a time, in `bufs`: `spec(s, l, X)`
+    /// Inverse transforms of `count` signals, [`LANES`] at a time, in `bufs`: `spec(s, l, X)`
     /// writes the n/2 + 1 values X_k of signal s into lane l, and `out(s, l, z)` reads lane l
     /// of the result (n/2 values $x_{2j} + i x_{2j+1}$, unnormalised).
     pub(crate) fn inverse_each(
@@ -476,6 +494,7 @@ impl RealFft4 {
     #[cfg(test)]
     fn portable(mut self) -> Self {
         self.simd = false;
+        self.wide = false;
         self
     }
 }
@@ -493,23 +512,56 @@ fn simd_available() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn forward_avx2(f: &RealFft4, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
+unsafe fn forward_avx2(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
     forward_body(f, z, out, scratch)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn inverse_avx2(f: &RealFft4, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
+unsafe fn inverse_avx2(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
     inverse_body(f, spec, z, scratch)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn forward_avx512(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
+    forward_body(f, z, out, scratch)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn inverse_avx512(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
+    inverse_body(f, spec, z, scratch)
+}
+
+fn wide_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx512f") && !matches!(std::env::var("YLM_SIMD").as_deref(), Ok("avx2" | "portable"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 #[cfg(not(target_arch = "x86_64"))]
-unsafe fn forward_avx2(f: &RealFft4, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
+unsafe fn forward_avx512(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
     forward_body(f, z, out, scratch)
 }
 
 #[cfg(not(target_arch = "x86_64"))]
-unsafe fn inverse_avx2(f: &RealFft4, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
+unsafe fn inverse_avx512(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
+    inverse_body(f, spec, z, scratch)
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn forward_avx2(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
+    forward_body(f, z, out, scratch)
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn inverse_avx2(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
     inverse_body(f, spec, z, scratch)
 }
 
@@ -519,24 +571,26 @@ fn conj(a: Z) -> Z {
 }
 
 #[inline(always)]
-fn forward_body(f: &RealFft4, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
+fn forward_body(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
     let h = f.n / 2;
     assert!(z.len() == h && out.len() == h + 1);
     // the forward transform as the conjugate of the inverse one of the conjugate: one set of
     // passes, whose machine code measured 1.5× faster than the forward instance's
-    for v in z.iter_mut() {
+    // (the conjugations by index, one register each: iterated, LLVM's AVX-512 code went
+    // through gathers and scatters across eight values at a time; the second one is taken
+    // where the loop below reads each value)
+    for j in 0..h {
+        // (black_box: each j alone, so that the loop is not vectorised across values)
+        let v = &mut z[std::hint::black_box(j)];
         v.im = vsub([0.0; LANES], v.im);
     }
-    f.c.process::<true>(z, scratch);
-    for v in z.iter_mut() {
-        v.im = vsub([0.0; LANES], v.im);
-    }
+    let z: &[Z] = if f.c.process_to::<true>(z, scratch) { z } else { scratch };
     // k and h − k together: E = (Z_k + Z*_{h−k})/2, O = (Z_k − Z*_{h−k})/(2i)
-    let z0 = z[0];
+    let z0 = conj(z[0]);
     out[0] = Z { re: vadd(z0.re, z0.im), im: [0.0; LANES] };
     out[h] = Z { re: vsub(z0.re, z0.im), im: [0.0; LANES] };
     for k in 1..=h / 2 {
-        let (a, b) = (z[k], conj(z[h - k]));
+        let (a, b) = (conj(z[k]), conj(conj(z[h - k])));
         let s = zadd(a, b);
         let e = Z { re: vscale(s.re, 0.5), im: vscale(s.im, 0.5) };
         let df = zsub(a, b);
@@ -549,7 +603,7 @@ fn forward_body(f: &RealFft4, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
 }
 
 #[inline(always)]
-fn inverse_body(f: &RealFft4, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
+fn inverse_body(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
     let h = f.n / 2;
     assert!(z.len() == h && spec.len() == h + 1);
     // Z_k = E_k + i O_k, E_k = X_k + X*_{h−k}, O_k = (X_k − X*_{h−k}) / w^k (× 2 for n x)
@@ -592,8 +646,8 @@ mod tests {
     fn lanes_match_the_one_signal_transform() {
         let mut planner = Planner::new();
         for n in [2usize, 4, 6, 8, 10, 26, 30, 130, 258, 2 * 43, 2 * 41 * 25, 512, 2 * 3 * 3 * 3 * 19, 4 * 7 * 11 * 3] {
-            let f4 = RealFft4::any(n).unwrap();
-            let p4 = RealFft4::any(n).unwrap().portable();
+            let f4 = RealFftLanes::any(n).unwrap();
+            let p4 = RealFftLanes::any(n).unwrap().portable();
             let f1 = RealFft::new(n, &mut planner);
             let h = n / 2;
             let x: Vec<Vec<f64>> = (0..LANES).map(|l| data(n, (31 * n + l) as u64)).collect();
@@ -648,8 +702,8 @@ mod tests {
                 assert_eq!((out0[k].re[0], out0[k].im[0]), (out[k].re[0], out[k].im[0]), "n {n}: lanes mix");
             }
         }
-        assert!(RealFft4::new(7).is_none() && RealFft4::new(2 * 257).is_none() && RealFft4::new(256).is_none());
-        assert!(RealFft4::new(130).is_some() && RealFft4::new(2050).is_some());
+        assert!(RealFftLanes::new(7).is_none() && RealFftLanes::new(2 * 257).is_none() && RealFftLanes::new(256).is_none());
+        assert!(RealFftLanes::new(130).is_some() && RealFftLanes::new(2050).is_some());
     }
 }
 
@@ -661,14 +715,14 @@ mod timing {
     use std::time::Instant;
 
     /// `cargo test --release -p ylm-core --lib fft::lanes::timing -- --ignored --nocapture`:
-    /// ns per signal, four signals one at a time (RealFft) against one four-lane batch.
+    /// ns per signal, LANES signals one at a time (RealFft) against one batch of LANES.
     #[test]
     #[ignore]
     fn lanes_against_one_at_a_time() {
         let mut planner = Planner::new();
         for n in [130usize, 256, 258, 1026, 2050] {
             let f1 = RealFft::new(n, &mut planner);
-            let f4 = RealFft4::any(n);
+            let f4 = RealFftLanes::any(n);
             let h = n / 2;
             let x = crate::test_data::data(n, 3);
             let mut spec = vec![Complex::new(0.0, 0.0); h + 1];
@@ -679,15 +733,15 @@ mod timing {
             let mut best = [f64::INFINITY; 4];
             for _ in 0..7 {
                 let t = Instant::now();
-                for _ in 0..reps * 4 {
+                for _ in 0..reps * LANES {
                     f1.forward(&x, &mut spec, &mut sc);
                 }
-                best[0] = best[0].min(t.elapsed().as_secs_f64() / (reps * 4) as f64);
+                best[0] = best[0].min(t.elapsed().as_secs_f64() / (reps * LANES) as f64);
                 let t = Instant::now();
-                for _ in 0..reps * 4 {
+                for _ in 0..reps * LANES {
                     f1.inverse(&spec, &mut y, &mut sc);
                 }
-                best[1] = best[1].min(t.elapsed().as_secs_f64() / (reps * 4) as f64);
+                best[1] = best[1].min(t.elapsed().as_secs_f64() / (reps * LANES) as f64);
                 if let Some(f4) = &f4 {
                     let t = Instant::now();
                     for _ in 0..reps {
@@ -696,12 +750,12 @@ mod timing {
                         }
                         f4.forward(&mut z, &mut s4, &mut sc4);
                     }
-                    best[2] = best[2].min(t.elapsed().as_secs_f64() / (reps * 4) as f64);
+                    best[2] = best[2].min(t.elapsed().as_secs_f64() / (reps * LANES) as f64);
                     let t = Instant::now();
                     for _ in 0..reps {
                         f4.inverse(&s4, &mut z, &mut sc4);
                     }
-                    best[3] = best[3].min(t.elapsed().as_secs_f64() / (reps * 4) as f64);
+                    best[3] = best[3].min(t.elapsed().as_secs_f64() / (reps * LANES) as f64);
                 }
             }
             println!(
