@@ -82,7 +82,7 @@ use crate::grid::RingGrid;
 use crate::legendre::{qmm_seeds, Scaled, SqrtTables};
 use crate::parallel::{install, Threads};
 use rayon::prelude::*;
-use crate::fft::lanes::{LaneBufs, RealFftLanes, Z};
+use crate::fft::lanes::{LaneBufs, RealFftLanes, Z, LANES};
 use crate::fft::{Planner, RealFft};
 use rustfft::num_complex::Complex;
 use std::collections::HashMap;
@@ -890,15 +890,23 @@ impl ShtPlan {
                         let f = &fm[((r0 + dr) * c + k) * row..][..row];
                         lane_spectrum(f, phases[dr].as_deref(), n, spec, l, &mut one);
                     },
-                    |s, l, z| {
-                        let (dr, k) = (s / c, s % c);
+                    |s0, live, z| {
                         if c == 1 {
-                            let o = &mut out[dr * n..(dr + 1) * n];
-                            for (o, v) in o.chunks_exact_mut(2).zip(z) {
-                                o[0] = v.re[l];
-                                o[1] = v.im[l];
+                            // one channel: the live rings' rows written side by side, each
+                            // value's lanes read together (one pass over z)
+                            let rows = &mut out[s0 * n..(s0 + live) * n];
+                            let mut rows: Vec<&mut [f64]> = rows.chunks_exact_mut(n).collect();
+                            for (j, v) in z.iter().enumerate() {
+                                for (l, r) in rows.iter_mut().enumerate() {
+                                    r[2 * j] = v.re[l];
+                                    r[2 * j + 1] = v.im[l];
+                                }
                             }
-                        } else {
+                            return;
+                        }
+                        for l in 0..live {
+                            let s = s0 + l;
+                            let (dr, k) = (s / c, s % c);
                             for (j, v) in z.iter().enumerate() {
                                 out[(dr * n + 2 * j) * c + k] = v.re[l];
                                 out[(dr * n + 2 * j + 1) * c + k] = v.im[l];
@@ -1015,12 +1023,27 @@ impl ShtPlan {
                 f4.forward_each(
                     bufs,
                     ring.len() * c,
-                    |s, l, z| {
-                        let (off, k) = (ring[s / c].0, s % c);
-                        if c == 1 {
-                            Z::put_samples(z, l, |j| samples[off + j]);
-                        } else {
-                            Z::put_samples(z, l, |j| samples[(off + j) * c + k]);
+                    |s0, live, z| {
+                        if c == 1 && live == LANES {
+                            // one channel, a full batch: the eight rings' rows read side by
+                            // side, each value's lanes filled together (one pass over z)
+                            let rows: [&[f64]; LANES] = std::array::from_fn(|l| &samples[ring[s0 + l].0..][..n]);
+                            for (j, v) in z.iter_mut().enumerate() {
+                                for (l, r) in rows.iter().enumerate() {
+                                    v.re[l] = r[2 * j];
+                                    v.im[l] = r[2 * j + 1];
+                                }
+                            }
+                            return;
+                        }
+                        for l in 0..live {
+                            let s = s0 + l;
+                            let (off, k) = (ring[s / c].0, s % c);
+                            if c == 1 {
+                                Z::put_samples(z, l, |j| samples[off + j]);
+                            } else {
+                                Z::put_samples(z, l, |j| samples[(off + j) * c + k]);
+                            }
                         }
                     },
                     |s, l, spec| {

@@ -440,10 +440,11 @@ impl RealFftLanes {
     }
 
     /// Forward transforms of `count` signals, [`LANES`] at a time, in `bufs` (from
-    /// [`LaneBufs::new`] with n_max ≥ n). `input(s, l, z)` writes signal s into lane l of `z`
-    /// (n/2 values, [`Z::put_samples`]); `out(s, l, spec)` reads lane l of its spectrum
-    /// (n/2 + 1 values). Lanes past `count` hold stale finite values, which never reach the
-    /// live ones.
+    /// [`LaneBufs::new`] with n_max ≥ n). `input(s0, live, z)` writes the signals
+    /// s0..s0 + live into lanes 0..live of `z` (n/2 values, [`Z::put_samples`]; all at once,
+    /// so that the caller can fill each value's lanes together); `out(s, l, spec)` reads lane
+    /// l of its spectrum (n/2 + 1 values). Lanes past `count` hold stale finite values, which
+    /// never reach the live ones.
     pub(crate) fn forward_each(
         &self,
         bufs: &mut LaneBufs,
@@ -456,9 +457,7 @@ impl RealFftLanes {
         let (spec, scratch) = rest.split_at_mut(h + 1);
         for s0 in (0..count).step_by(LANES) {
             let live = (count - s0).min(LANES);
-            for l in 0..live {
-                input(s0 + l, l, z);
-            }
+            input(s0, live, z);
             self.forward(z, spec, &mut scratch[..h]);
             for l in 0..live {
                 out(s0 + l, l, spec);
@@ -467,8 +466,9 @@ impl RealFftLanes {
     }
 
     /// Inverse transforms of `count` signals, [`LANES`] at a time, in `bufs`: `spec(s, l, X)`
-    /// writes the n/2 + 1 values X_k of signal s into lane l, and `out(s, l, z)` reads lane l
-    /// of the result (n/2 values $x_{2j} + i x_{2j+1}$, unnormalised).
+    /// writes the n/2 + 1 values X_k of signal s into lane l, and `out(s0, live, z)` reads
+    /// lanes 0..live of the result, signals s0..s0 + live (n/2 values $x_{2j} + i x_{2j+1}$,
+    /// unnormalised; all at once, so that the caller can read each value's lanes together).
     pub(crate) fn inverse_each(
         &self,
         bufs: &mut LaneBufs,
@@ -485,9 +485,7 @@ impl RealFftLanes {
                 spec(s0 + l, l, spec4);
             }
             self.inverse(spec4, z, &mut scratch[..h]);
-            for l in 0..live {
-                out(s0 + l, l, z);
-            }
+            out(s0, live, z);
         }
     }
 
