@@ -28,6 +28,24 @@ pub(crate) mod lanes;
 
 type C64 = Complex<f64>;
 
+/// The SIMD levels the transforms and their lane FFTs run: (AVX2 + FMA, AVX-512F), the best
+/// the CPU has, or fewer where the environment variable `YLM_SIMD` says `avx2` or `portable`
+/// (for timing one against the other: every level gives the same bits).
+pub(crate) fn simd_levels() -> (bool, bool) {
+    #[cfg(target_arch = "x86_64")]
+    let (simd, wide) = {
+        let simd = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+        (simd, simd && is_x86_feature_detected!("avx512f"))
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let (simd, wide) = (false, false);
+    match std::env::var("YLM_SIMD").as_deref() {
+        Ok("portable") => (false, false),
+        Ok("avx2") => (simd, false),
+        _ => (simd, wide),
+    }
+}
+
 /// The largest prime rustfft has a butterfly for; larger primes go through [`Rader`].
 const SMOOTH: usize = 31;
 

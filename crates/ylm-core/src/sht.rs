@@ -161,19 +161,6 @@ impl std::fmt::Debug for ShtPlan {
     }
 }
 
-/// Which kernels a plan runs: (AVX2 + FMA, AVX-512), the best the CPU has, or
-/// fewer where the environment variable `YLM_SIMD` says `avx2` or `portable` (for timing one
-/// against the other: every level gives the same bits).
-fn kernel_levels() -> (bool, bool) {
-    // (avx512::available() includes AVX2 + FMA)
-    let (simd, wide) = (avx2::available(), avx512::available());
-    match std::env::var("YLM_SIMD").as_deref() {
-        Ok("portable") => (false, false),
-        Ok("avx2") => (simd, false),
-        _ => (simd, wide),
-    }
-}
-
 fn mlim(l_max: usize, rho: f64) -> usize {
     let lf = l_max as f64;
     let ofs = (0.01 * lf).max(100.0);
@@ -289,7 +276,7 @@ impl ShtPlan {
             })
             .collect();
         let ffts_lanes = ffts.iter().map(|f| RealFftLanes::new(f.len())).collect();
-        let kernels = kernel_levels();
+        let kernels = crate::fft::simd_levels();
         let nr = grid.n_rings();
         let block_rings = pairs
             .chunks(W)
@@ -692,7 +679,6 @@ impl ShtPlan {
                 }
             }
         };
-        let plain = |sd: &[Scaled; W]| sd.iter().all(|s| s.exp == 0);
         let mut bi = 0;
         while bi < seeds.len() {
             let sd = &seeds[bi];
@@ -704,11 +690,11 @@ impl ShtPlan {
             if self.simd && self.avx512 && plain(sd) {
                 // two blocks at once where both start unscaled: two independent recurrences
                 // hide the latency of the FMAs (one block's chain takes 4 cycles a step)
-                if let Some(range2) = seeds.get(bi + 1).filter(|s| plain(s)).and_then(|_| self.active_block(bi + 1, m)) {
+                if let Some(range2) = self.plain_active_block(seeds, bi + 1, m) {
                     let (z2, t2) = self.lanes_zt(range2.0);
                     let l0 = [sd.map(|s| s.mant * lam0), seeds[bi + 1].map(|s| s.mant * lam0)];
                     let mut acc = [[[[0.0f64; W]; 4]; CG]; 2];
-                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                     unsafe { avx512::synth2::<CG>(&col.rec, &coef, [&t, &t2], &l0, &mut acc) };
                     store(range, &z, &acc[0]);
                     store(range2, &z2, &acc[1]);
@@ -726,10 +712,10 @@ impl ShtPlan {
             };
             if let Some((k0, l0, l1)) = start {
                 if self.simd && self.avx512 {
-                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                     unsafe { avx512::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
                 } else if self.simd {
-                    // SAFETY: `simd` is set only where avx2::available() said so.
+                    // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
                     unsafe { avx2::synth::<CG>(&col.rec, &coef, &t, k0, &l0, &l1, &mut acc) };
                 } else {
                     synth_kernel::<CG>(&col.rec, &coef, &t, k0, l0, l1, &mut acc);
@@ -763,10 +749,10 @@ impl ShtPlan {
             // acc[ch]: even (re, im), odd (re, im)
             let mut acc = [[[0.0f64; W]; 4]; CG];
             if self.simd && self.avx512 {
-                // SAFETY: `avx512` is set only where avx512::available() said so.
+                // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                 unsafe { avx512::synth_table::<CG>(tab, coeffs, ch0, c, &mut acc) };
             } else if self.simd {
-                // SAFETY: `simd` is set only where avx2::available() said so.
+                // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
                 unsafe { avx2::synth_table::<CG>(tab, coeffs, ch0, c, &mut acc) };
             } else {
                 synth_table_kernel::<CG>(tab, coeffs, ch0, c, &mut acc);
@@ -839,6 +825,12 @@ impl ShtPlan {
         let b0 = bi * W;
         let b1 = (b0 + W).min(self.pairs.len());
         (m <= self.block_mlim[bi]).then_some((b0, b1))
+    }
+
+    /// [`Self::active_block`] where block `bi` exists and all its seeds are unscaled.
+    #[inline(always)]
+    fn plain_active_block(&self, seeds: &[[Scaled; W]], bi: usize, m: usize) -> Option<(usize, usize)> {
+        seeds.get(bi).filter(|s| plain(s)).and_then(|_| self.active_block(bi, m))
     }
 
     /// z = cos θ of the north rings of block `b0..b0+W` and t = z² (zero past the last pair).
@@ -1203,7 +1195,6 @@ impl ShtPlan {
         // lane-wise partial sums [k][channel][S re, S im, T re, T im][4 lanes]
         let mut part = vec![[[[0.0f64; 4]; 4]; CG]; col.kmax + 1];
         let lam0 = self.sq.sq[2 * m + 3];
-        let plain = |sd: &[Scaled; W]| sd.iter().all(|s| s.exp == 0);
         let mut bi = 0;
         while bi < seeds.len() {
             let sd = &seeds[bi];
@@ -1228,11 +1219,11 @@ impl ShtPlan {
             if CG <= 2 && self.simd && self.avx512 && plain(sd) {
                 // two blocks at once where both start unscaled (as in synthesis); with more
                 // channels one block's FMAs already hide the recurrence's latency
-                if let Some((c0, c1)) = seeds.get(bi + 1).filter(|s| plain(s)).and_then(|_| self.active_block(bi + 1, m)) {
+                if let Some((c0, c1)) = self.plain_active_block(seeds, bi + 1, m) {
                     let (z2, t2) = self.lanes_zt(c0);
                     let x2 = self.block_inputs::<CG>((c0, c1), m, ch0, c, (g, per_r), &z2);
                     let l0 = [sd.map(|s| s.mant * lam0), seeds[bi + 1].map(|s| s.mant * lam0)];
-                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                     unsafe { avx512::anal2::<CG>(&col.rec, [&t, &t2], [&x, &x2], &l0, &mut part) };
                     bi += 2;
                     continue;
@@ -1247,10 +1238,10 @@ impl ShtPlan {
             };
             if let Some((k0, l0, l1)) = start {
                 if self.simd && self.avx512 {
-                    // SAFETY: `avx512` is set only where avx512::available() said so.
+                    // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                     unsafe { avx512::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
                 } else if self.simd {
-                    // SAFETY: `simd` is set only where avx2::available() said so.
+                    // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
                     unsafe { avx2::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
                 } else {
                     anal_kernel::<CG>(&col.rec, &t, &x, k0, l0, l1, &mut part);
@@ -1321,11 +1312,11 @@ impl ShtPlan {
                 off: (m * c + ch0) * 2,
             };
             match (self.simd, first) {
-                // SAFETY: `avx512` is set only where avx512::available() said so.
+                // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
                 (true, true) if self.avx512 => unsafe { avx512::anal_table::<CG, true>(tab, &inputs, part) },
                 // SAFETY: as above.
                 (true, false) if self.avx512 => unsafe { avx512::anal_table::<CG, false>(tab, &inputs, part) },
-                // SAFETY: `simd` is set only where avx2::available() said so.
+                // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
                 (true, true) => unsafe { avx2::anal_table::<CG, true>(tab, &inputs, part) },
                 // SAFETY: as above.
                 (true, false) => unsafe { avx2::anal_table::<CG, false>(tab, &inputs, part) },
@@ -1468,6 +1459,12 @@ fn step(r: [f64; 2], t: &[f64; W], l0: &mut [f64; W], l1: &mut [f64; W]) {
         l1[w] = l0[w];
         l0[w] = n;
     }
+}
+
+/// Whether all lanes' seeds are representable (no scaled start).
+#[inline(always)]
+fn plain(seeds: &[Scaled; W]) -> bool {
+    seeds.iter().all(|s| s.exp == 0)
 }
 
 /// Synthesis sums from k0 to K on W lanes, state (λ_{k0}, λ_{k0−1}):
@@ -2012,10 +2009,7 @@ mod avx2 {
     use super::{BlockInputs, W};
     use std::arch::x86_64::*;
 
-    /// Whether this CPU runs the kernels below.
-    pub fn available() -> bool {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-    }
+    // (the plan runs these where crate::fft::simd_levels() finds AVX2 and FMA)
 
     /// The W = 8 lanes of `v` as two ymm halves.
     #[inline]
@@ -2028,7 +2022,7 @@ mod avx2 {
     /// [`super::synth_kernel`]: the two four-lane halves of the block share each broadcast.
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA ([`available`]).
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn synth<const CG: usize>(
@@ -2096,7 +2090,7 @@ mod avx2 {
     /// the block sharing each broadcast.
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA ([`available`]).
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn synth_table<const CG: usize>(
         tab: &[f64],
@@ -2196,7 +2190,7 @@ mod avx2 {
     /// [`super::anal_table_kernel`].
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA ([`available`]).
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         tab: &[f64],
@@ -2250,7 +2244,7 @@ mod avx2 {
     /// [`super::anal_kernel`] (W = 8: two halves, summed into the four-lane partials).
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA ([`available`]).
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn anal<const CG: usize>(
@@ -2317,15 +2311,12 @@ mod avx512 {
     use super::W;
     use std::arch::x86_64::*;
 
-    /// Whether this CPU runs the kernels below.
-    pub fn available() -> bool {
-        is_x86_feature_detected!("avx512f") && super::avx2::available()
-    }
+    // (the plan runs these where crate::fft::simd_levels() finds AVX-512F, AVX2 and FMA)
 
     /// [`super::synth_kernel`].
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn synth<const CG: usize>(
         rec: &[[f64; 2]],
@@ -2379,7 +2370,7 @@ mod avx512 {
     /// compute what [`synth`] does, so the same bits): their two recurrences interleave.
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn synth2<const CG: usize>(
         rec: &[[f64; 2]],
@@ -2432,7 +2423,7 @@ mod avx512 {
     /// [`super::synth_table_kernel`]: degrees two at a time (even, odd).
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn synth_table<const CG: usize>(
         tab: &[f64],
@@ -2492,7 +2483,7 @@ mod avx512 {
     /// 4–7, as in [`super::avx2::anal`]: the same bits, with half the loads, stores and FMAs.
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn anal<const CG: usize>(
@@ -2536,7 +2527,7 @@ mod avx512 {
     /// (the same bits). Two independent recurrences hide the latency of the FMAs.
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn anal2<const CG: usize>(
         rec: &[[f64; 2]],
@@ -2631,7 +2622,7 @@ mod avx512 {
     /// of a channel in one register, the table's four lanes loaded twice over: the same bits).
     ///
     /// # Safety
-    /// The CPU must have AVX-512F and FMA ([`available`]).
+    /// The CPU must have AVX-512F, AVX2 and FMA ([`crate::fft::simd_levels`]).
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub unsafe fn anal_table<const CG: usize, const FIRST: bool>(
         tab: &[f64],
@@ -2690,9 +2681,6 @@ mod avx512 {
 #[cfg(not(target_arch = "x86_64"))]
 mod avx512 {
     use super::W;
-    pub fn available() -> bool {
-        false
-    }
     pub unsafe fn synth_table<const CG: usize>(_: &[f64], _: (&[f64], &[f64]), _: usize, _: usize, _: &mut [[[f64; W]; 4]; CG]) {
         unreachable!()
     }
@@ -2750,9 +2738,6 @@ mod avx512 {
 #[cfg(not(target_arch = "x86_64"))]
 mod avx2 {
     use super::W;
-    pub fn available() -> bool {
-        false
-    }
     pub unsafe fn synth_table<const CG: usize>(
         _: &[f64],
         _: (&[f64], &[f64]),
@@ -2806,7 +2791,12 @@ mod tests {
     /// l_max = 300 on Gauss–Legendre, whose polar rings run the scaled phase.
     #[test]
     fn simd_and_portable_kernels_agree_bit_for_bit() {
-        if !avx2::available() {
+        // (the CPU's, whatever YLM_SIMD says: the test sets the levels itself)
+        #[cfg(target_arch = "x86_64")]
+        let simd = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+        #[cfg(not(target_arch = "x86_64"))]
+        let simd = false;
+        if !simd {
             return;
         }
         let grids = [

@@ -20,8 +20,8 @@
 //!
 //! The lanes never mix: each lane's result is that of its signal alone, whatever the others
 //! hold, and the same for the AVX-512, AVX2 and portable builds (one fixed order of
-//! operations; the odd butterflies' multiply-adds are fused in all). `YLM_SIMD=avx2` caps the
-//! level at AVX2, as for the transforms' kernels.
+//! operations; the odd butterflies' multiply-adds are fused in all). `YLM_SIMD` caps the
+//! level as for the transforms' kernels ([`super::simd_levels`]).
 //!
 //! Swarztrauber, P. N. (1982), "Vectorizing the FFTs", in Parallel Computations, ed.
 //! G. Rodrigue, Academic Press, 51–83.
@@ -377,8 +377,9 @@ pub(crate) struct RealFftLanes {
     c: CfftLanes,
     /// w^k = e^{−2πik/n}, k = 0..=n/4
     tw: Vec<(f64, f64)>,
+    /// AVX2 + FMA, and AVX-512 ([`super::simd_levels`]; the same operations per lane at
+    /// every level: the same bits)
     simd: bool,
-    /// AVX-512 (the same operations per lane: the same bits)
     wide: bool,
 }
 
@@ -403,7 +404,8 @@ impl RealFftLanes {
             let (c, s) = root(k, n);
             (c, -s)
         }).collect();
-        Some(RealFftLanes { n, c, tw, simd: simd_available(), wide: wide_available() })
+        let (simd, wide) = super::simd_levels();
+        Some(RealFftLanes { n, c, tw, simd, wide })
     }
 
     /// The length n.
@@ -414,8 +416,8 @@ impl RealFftLanes {
     /// `z` (n/2): $z_j = x_{2j} + i x_{2j+1}$ per lane, overwritten → `out` (n/2 + 1):
     /// X_k = Σ_j x_j e^{−2πijk/n}. `scratch`: n/2.
     pub(crate) fn forward(&self, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
-        if self.simd && self.wide {
-            // SAFETY: `wide` is set only where the CPU has AVX-512F.
+        if self.wide {
+            // SAFETY: `wide` is set only where the CPU has AVX-512F, AVX2 and FMA.
             unsafe { forward_avx512(self, z, out, scratch) }
         } else if self.simd {
             // SAFETY: `simd` is set only where the CPU has AVX2.
@@ -428,7 +430,7 @@ impl RealFftLanes {
     /// `spec` (n/2 + 1) → `z` (n/2): the unnormalised inverse, $x_{2j} + i x_{2j+1}$ per
     /// lane (Im X_0 and Im X_{n/2} ignored). `scratch`: n/2.
     pub(crate) fn inverse(&self, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
-        if self.simd && self.wide {
+        if self.wide {
             // SAFETY: as in forward.
             unsafe { inverse_avx512(self, spec, z, scratch) }
         } else if self.simd {
@@ -497,17 +499,6 @@ impl RealFftLanes {
     }
 }
 
-fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn forward_avx2(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z]) {
@@ -530,17 +521,6 @@ unsafe fn forward_avx512(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: 
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn inverse_avx512(f: &RealFftLanes, spec: &[Z], z: &mut [Z], scratch: &mut [Z]) {
     inverse_body(f, spec, z, scratch)
-}
-
-fn wide_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx512f") && !matches!(std::env::var("YLM_SIMD").as_deref(), Ok("avx2" | "portable"))
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -588,6 +568,8 @@ fn forward_body(f: &RealFftLanes, z: &mut [Z], out: &mut [Z], scratch: &mut [Z])
     out[0] = Z { re: vadd(z0.re, z0.im), im: [0.0; LANES] };
     out[h] = Z { re: vsub(z0.re, z0.im), im: [0.0; LANES] };
     for k in 1..=h / 2 {
+        // (z[h − k] conjugated twice, as by the pass and then here before: the same bits
+        // where its imaginary part is −0)
         let (a, b) = (conj(z[k]), conj(conj(z[h - k])));
         let s = zadd(a, b);
         let e = Z { re: vscale(s.re, 0.5), im: vscale(s.im, 0.5) };
