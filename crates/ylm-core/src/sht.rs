@@ -135,7 +135,16 @@ pub struct ShtPlan {
     /// per block of W pairs: the north and the south ring of each lane, `n_rings` (the
     /// analysis buffer's zero row) where a pair has no south ring or the lane no pair
     block_rings: Vec<[[usize; W]; 2]>,
+    /// The Fourier work arrays of finished calls, kept for the next ones (one per call that
+    /// ran at the same time; [`Self::work`]).
+    work: std::sync::Mutex<Vec<Vec<f64>>>,
 }
+
+/// Most f64 of one Fourier work array a plan keeps for its next call (256 MB; at one channel
+/// that is up to l_max ≈ 4000 on Gauss–Legendre). Fresh, the array costs a transform its
+/// page faults (about 4 % of GL 1024 analysis in perf) and a zeroing pass; larger arrays are
+/// allocated per call rather than held.
+const WORK_KEEP_LEN: usize = 32 << 20;
 
 /// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 1260).
 /// Computed per call they cost a transform a tenth of its time at low l_max and about 3 %
@@ -309,6 +318,7 @@ impl ShtPlan {
             plm: Vec::new(),
             plm_offs: Vec::new(),
             block_rings,
+            work: Default::default(),
         };
         // rec (16 B), d (8 B) and eps (16 B) per k ≈ (L − m)/2
         if 10 * (l_max + 1) * (l_max + 1) <= COLUMN_TABLE_BYTES {
@@ -437,6 +447,22 @@ impl ShtPlan {
         (self.l_max + 1) * (self.l_max + 1)
     }
 
+    /// A Fourier work array of `len` f64: one a finished call left (its values stale: every
+    /// entry a transform reads, it has written first) or a fresh one of zeros. Handed back to
+    /// the plan when dropped.
+    fn work(&self, len: usize) -> Work<'_> {
+        let kept = self.work.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        let buf = match kept {
+            Some(mut b) if b.capacity() >= len => {
+                // (a shorter one is extended with zeros, a longer one cut: no pass over it)
+                b.resize(len, 0.0);
+                b
+            }
+            _ => vec![0.0; len],
+        };
+        Work { plan: self, buf }
+    }
+
     fn scale(&self, m: usize) -> f64 {
         if m == 0 {
             1.0
@@ -548,9 +574,10 @@ impl ShtPlan {
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
         // Fourier coefficients (A_m, B_m) as [ring][channel][m][2]: each ring's run of m
-        // contiguous for its FFT. The chunks of m write disjoint entries of every ring (zero
-        // where a block of rings is past its m limit).
-        let mut fm = vec![0.0; nr * c * (l_max + 1) * 2];
+        // contiguous for its FFT. The chunks of m write disjoint entries of every ring, all
+        // of them (zeros where a block of rings is past its m limit): the work array is not
+        // cleared.
+        let mut fm = self.work(nr * c * (l_max + 1) * 2);
         // step 1: Legendre transforms, chunks of M_CHUNK columns
         let out = SharedOut {
             ptr: fm.as_mut_ptr(),
@@ -683,6 +710,7 @@ impl ShtPlan {
         while bi < seeds.len() {
             let sd = &seeds[bi];
             let Some(range) = self.active_block(bi, m) else {
+                self.store_zeros::<CG>(bi, m, ch0, offs, fm);
                 bi += 1;
                 continue;
             };
@@ -743,6 +771,7 @@ impl ShtPlan {
         let col = self.plm_column(m);
         for bi in 0..self.pairs.len().div_ceil(W) {
             let Some((b0, b1)) = self.active_block(bi, m) else {
+                self.store_zeros::<CG>(bi, m, ch0, offs, fm);
                 continue;
             };
             let tab = &col[bi * len * W..(bi + 1) * len * W];
@@ -767,6 +796,24 @@ impl ShtPlan {
                         // SAFETY: as above.
                         unsafe { fm.write2(south + d, a[0][w] - a[2][w], a[1][w] - a[3][w]) };
                     }
+                }
+            }
+        }
+    }
+
+    /// Zeros for (A_m, B_m) of block `bi`'s rings, channels ch0..ch0+CG: the block is past
+    /// its m limit (synthesis writes every entry of its work array).
+    #[inline(always)]
+    fn store_zeros<const CG: usize>(&self, bi: usize, m: usize, ch0: usize, offs: &RingOffsets, fm: SharedOut) {
+        for p in bi * W..((bi + 1) * W).min(self.pairs.len()) {
+            let [north, south] = offs.of[p];
+            for g in 0..CG {
+                let d = (ch0 + g) * offs.row + 2 * m;
+                // SAFETY: the orders m of this chunk are its own (SharedOut's docs).
+                unsafe { fm.write2(north + d, 0.0, 0.0) };
+                if south != usize::MAX {
+                    // SAFETY: as above.
+                    unsafe { fm.write2(south + d, 0.0, 0.0) };
                 }
             }
         }
@@ -994,8 +1041,10 @@ impl ShtPlan {
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
         // step 1: FFT per ring → g[r][m][k][re/im] = w_r (Σ f cos mφ, Σ f sin mφ)
         let per_r = (l_max + 1) * c * 2;
-        // (one more row, of zeros: the ring of lanes without one, `block_rings`)
-        let mut g = vec![0.0; (nr + 1) * per_r];
+        // (one more row, of zeros: the ring of lanes without one, `block_rings`; ring_fourier
+        // writes every entry of the others, so the work array is not cleared)
+        let mut g = self.work((nr + 1) * per_r);
+        g[nr * per_r..].fill(0.0);
         // groups of RG rings per task, each with one set of buffers
         const RG: usize = 8;
         let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
@@ -1590,6 +1639,35 @@ fn scaled_phase(
                 }
             }
         }
+    }
+}
+
+/// A plan's work array on loan ([`ShtPlan::work`]); back to the plan's pool when dropped,
+/// unless longer than [`WORK_KEEP_LEN`].
+struct Work<'a> {
+    plan: &'a ShtPlan,
+    buf: Vec<f64>,
+}
+
+impl Drop for Work<'_> {
+    fn drop(&mut self) {
+        if self.buf.len() <= WORK_KEEP_LEN {
+            let buf = std::mem::take(&mut self.buf);
+            self.plan.work.lock().unwrap_or_else(|e| e.into_inner()).push(buf);
+        }
+    }
+}
+
+impl std::ops::Deref for Work<'_> {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.buf
+    }
+}
+
+impl std::ops::DerefMut for Work<'_> {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        &mut self.buf
     }
 }
 
@@ -2945,6 +3023,51 @@ mod tests {
             let two_back: Vec<f64> = held.1.iter().skip(ch).step_by(2).copied().collect();
             assert_eq!(bits(&one.0), bits(&two_out), "synthesis, channel {ch}");
             assert_eq!(bits(&one.1), bits(&two_back), "analysis, channel {ch}");
+        }
+    }
+
+    /// A plan's kept work arrays hold the last call's values: every entry a call reads, it
+    /// writes first. Kept arrays of NaN (part of each cut off, so that the next call extends
+    /// it) must change no bit of the results, on the recurrence and the table paths, with
+    /// blocks of rings past their m limit, at one channel and at three.
+    #[test]
+    fn kept_work_arrays_change_no_bit() {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for (l_max, table) in [(60, true), (60, false), (140, true), (200, false)] {
+            let grid = RingGrid::gauss_legendre(l_max + 1, 2 * l_max + 2).unwrap();
+            let mut plan = ShtPlan::new(grid, l_max, true).unwrap();
+            if !table {
+                plan.plm.clear();
+                plan.plm_offs.clear();
+            }
+            assert_eq!(plan.plm.is_empty(), !table, "l_max {l_max}: the Legendre table");
+            // (m limits l_max ρ + 100 start below l_max above l_max 100)
+            assert_eq!(plan.block_mlim.iter().any(|&b| b < l_max), l_max > 100, "a block past its m limit");
+            let (n, ns) = (plan.n_coeffs(), plan.grid().n_samples());
+            for c in [1, 3] {
+                let (coeffs, samples) = (data(n * c, 3), data(ns * c, 4));
+                // the work array the next call takes: NaN, or none kept (a fresh one)
+                let keep = |poison: bool| {
+                    let mut kept = plan.work.lock().unwrap();
+                    kept.clear();
+                    if poison {
+                        let len = (plan.grid().n_rings() + 1) * (l_max + 1) * 2 * c;
+                        let mut b = vec![f64::NAN; len];
+                        b.truncate(len / 2);
+                        kept.push(b);
+                    }
+                };
+                let run = |poison: bool| {
+                    let (mut out, mut back) = (vec![0.0; ns * c], vec![0.0; n * c]);
+                    keep(poison);
+                    plan.synthesis(&coeffs, &mut out, c, Threads::Count(1)).unwrap();
+                    keep(poison);
+                    plan.analysis(&samples, &mut back, c, Threads::Count(1)).unwrap();
+                    (bits(&out), bits(&back))
+                };
+                let fresh = run(false);
+                assert_eq!(run(true), fresh, "l_max {l_max}, table {table}, {c} channels");
+            }
         }
     }
 }
