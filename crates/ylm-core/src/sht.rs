@@ -142,8 +142,9 @@ pub struct ShtPlan {
 
 /// Most f64 of one Fourier work array a plan keeps for its next call (256 MB; at one channel
 /// that is up to l_max ≈ 4000 on Gauss–Legendre). Fresh, the array costs a transform its
-/// page faults (about 4 % of GL 1024 analysis in perf) and a zeroing pass; larger arrays are
-/// allocated per call rather than held.
+/// page faults and a zeroing pass (2–3 % of GL 1024 in alternating runs; on DH 1024, whose
+/// 34 MB array glibc always maps afresh, 1.06 → 0.83 of ducc0's analysis time, bench/RESULTS.md
+/// session 27); larger arrays are allocated per call rather than held.
 const WORK_KEEP_LEN: usize = 32 << 20;
 
 /// Most bytes of column tables a plan keeps (about 10 (L+1)² bytes: up to l_max ≈ 1260).
