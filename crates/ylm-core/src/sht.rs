@@ -820,9 +820,19 @@ impl ShtPlan {
         }
     }
 
+    /// Where analysis keeps the Fourier coefficients of order m of every ring (c channels;
+    /// [`Self::transposed`]): blocked by the chunks of M_CHUNK orders,
+    /// [m / M_CHUNK][ring][m mod M_CHUNK][channel][re, im], with n_rings + 1 rings per block
+    /// (the last all zeros). Returns (the start of ring 0, the stride between rings).
+    #[inline(always)]
+    fn fourier_at(&self, c: usize, m: usize) -> (usize, usize) {
+        let stride = M_CHUNK * c * 2;
+        ((m / M_CHUNK) * (self.grid.n_rings() + 1) * stride + (m % M_CHUNK) * c * 2, stride)
+    }
+
     /// Analysis inputs of the pairs `b0..b1` at order m for the channels ch0..ch0+CG, from
-    /// `g` (rows of `per_r` per ring), as [channel][q][lane]: q = 0, 1 north + south (re,
-    /// im), q = 2, 3 `odd` · (north − south).
+    /// `g` (laid out as [`Self::fourier_at`] says), as [channel][q][lane]: q = 0, 1 north +
+    /// south (re, im), q = 2, 3 `odd` · (north − south).
     #[inline(always)]
     fn block_inputs<const CG: usize>(
         &self,
@@ -830,18 +840,19 @@ impl ShtPlan {
         m: usize,
         ch0: usize,
         c: usize,
-        (g, per_r): (&[f64], usize),
+        g: &[f64],
         odd: &[f64; W],
     ) -> [[[f64; W]; 4]; CG] {
         let mut x = [[[0.0f64; W]; 4]; CG];
+        let (base, stride) = self.fourier_at(c, m);
         for w in 0..b1 - b0 {
             let pair = self.pairs[b0 + w];
             for (gi, xg) in x.iter_mut().enumerate() {
-                let o = pair.north * per_r + (m * c + ch0 + gi) * 2;
+                let o = base + pair.north * stride + (ch0 + gi) * 2;
                 let (nre, nim) = (g[o], g[o + 1]);
                 let (sre, sim) = match pair.south {
                     Some(s) => {
-                        let o = s * per_r + (m * c + ch0 + gi) * 2;
+                        let o = base + s * stride + (ch0 + gi) * 2;
                         (g[o], g[o + 1])
                     }
                     None => (0.0, 0.0),
@@ -1040,94 +1051,41 @@ impl ShtPlan {
             });
         }
         let (l_max, c, nr) = (self.l_max, channels, self.grid.n_rings());
-        // step 1: FFT per ring → g[r][m][k][re/im] = w_r (Σ f cos mφ, Σ f sin mφ)
-        let per_r = (l_max + 1) * c * 2;
-        // (one more row, of zeros: the ring of lanes without one, `block_rings`; ring_fourier
-        // writes every entry of the others, so the work array is not cleared)
-        let mut g = self.work((nr + 1) * per_r);
-        g[nr * per_r..].fill(0.0);
-        // groups of RG rings per task, each with one set of buffers
+        // step 1: FFT per ring → w_r (Σ f cos mφ, Σ f sin mφ) into g, blocked by the chunks of
+        // orders of step 2 (`fourier_at`): each chunk reads one contiguous block of all rings
+        // (in rows [ring][m][k][re/im] the rings of one order lie a row apart, at l_max 1024
+        // 16 KB: a TLB miss per ring and order with 4 KB pages)
+        let n_chunks = l_max / M_CHUNK + 1;
+        let (_, stride) = self.fourier_at(c, 0);
+        let block = (nr + 1) * stride;
+        let mut g = self.work(n_chunks * block);
+        // (each block has one more ring, of zeros: the ring of lanes without one,
+        // `block_rings`; the FFT stage writes every entry of the others that step 2 reads, so
+        // the work array is not cleared)
+        for zero in g[nr * stride..].chunks_mut(block) {
+            zero[..stride].fill(0.0);
+        }
+        // groups of RG rings per task, each with one set of buffers: the group's blocks (g's
+        // layout for its rings alone), then each copied into g in one run
         const RG: usize = 8;
         let n_max = self.grid.n_phi.iter().copied().max().unwrap_or(0);
         let scratch_max = self.ffts.iter().map(|f| f.scratch_len()).max().unwrap_or(0);
-        for_chunks(threads, &mut g[..nr * per_r], per_r * RG, || LaneBufs::new(n_max), |gi, group, bufs| {
-            let rings = gi * RG..gi * RG + group.len() / per_r;
-            if let Some(f4) = self.lanes_fft(rings.clone()) {
-                // every ring of the group one length: eight signals (ring, channel) at a time
-                let n = f4.len();
-                let ring: Vec<_> = rings
-                    .map(|r| {
-                        let wr = if weighted { self.grid.weights[r] } else { 1.0 };
-                        (self.grid.offset(r), wr, ring_phases(self.grid.phi0[r], l_max))
-                    })
-                    .collect();
-                let mut one = vec![Complex::new(0.0, 0.0); n / 2 + 1];
-                f4.forward_each(
-                    bufs,
-                    ring.len() * c,
-                    |s0, live, z| {
-                        if c == 1 && live == LANES {
-                            // one channel, a full batch: the eight rings' rows read side by
-                            // side, each value's lanes filled together (one pass over z)
-                            let rows: [&[f64]; LANES] = std::array::from_fn(|l| &samples[ring[s0 + l].0..][..n]);
-                            for (j, v) in z.iter_mut().enumerate() {
-                                for (l, r) in rows.iter().enumerate() {
-                                    v.re[l] = r[2 * j];
-                                    v.im[l] = r[2 * j + 1];
-                                }
-                            }
-                            return;
-                        }
-                        for l in 0..live {
-                            let s = s0 + l;
-                            let (off, k) = (ring[s / c].0, s % c);
-                            if c == 1 {
-                                Z::put_samples(z, l, |j| samples[off + j]);
-                            } else {
-                                Z::put_samples(z, l, |j| samples[(off + j) * c + k]);
-                            }
-                        }
-                    },
-                    |s, l, spec| {
-                        let (dr, k) = (s / c, s % c);
-                        let (_, wr, phases) = &ring[dr];
-                        for (o, v) in one.iter_mut().zip(spec) {
-                            *o = Complex::new(v.re[l], v.im[l]);
-                        }
-                        let out = &mut group[dr * per_r..(dr + 1) * per_r];
-                        ring_fourier(out, &one, n, k, c, *wr, phases.as_deref(), l_max);
-                    },
-                );
-                return;
-            }
-            let mut inp = vec![0.0; if c == 1 { 0 } else { n_max }];
-            let mut spec_buf = vec![Complex::new(0.0, 0.0); n_max / 2 + 1];
-            let mut scratch = vec![Complex::new(0.0, 0.0); scratch_max];
-            for (dr, out) in group.chunks_mut(per_r).enumerate() {
-                let r = gi * RG + dr;
-                let n = self.grid.n_phi[r];
-                let fft = &self.ffts[self.ring_fft[r]];
-                let spec = &mut spec_buf[..n / 2 + 1];
-                let off = self.grid.offset(r);
-                let wr = if weighted { self.grid.weights[r] } else { 1.0 };
-                let phases = ring_phases(self.grid.phi0[r], l_max);
-                for k in 0..c {
-                    if c == 1 {
-                        // one channel: the ring's samples are contiguous, the FFT reads them
-                        fft.forward(&samples[off..off + n], spec, &mut scratch);
-                    } else {
-                        let inp = &mut inp[..n];
-                        for (j, v) in inp.iter_mut().enumerate() {
-                            *v = samples[(off + j) * c + k];
-                        }
-                        fft.forward(inp, spec, &mut scratch);
-                    }
-                    ring_fourier(out, spec, n, k, c, wr, phases.as_deref(), l_max);
-                }
+        let g_out = SharedOut {
+            ptr: g.as_mut_ptr(),
+            len: g.len(),
+        };
+        let init = || (LaneBufs::new(n_max), vec![0.0; n_chunks * RG * stride]);
+        for_tasks(threads, nr.div_ceil(RG), init, |gi, (bufs, blocks)| {
+            let rings = gi * RG..(gi * RG + RG).min(nr);
+            let run = rings.len() * stride;
+            let group = &mut blocks[..n_chunks * run];
+            self.ring_group_fourier(samples, weighted, l_max, c, rings.clone(), group, bufs, (n_max, scratch_max));
+            for (j, src) in group.chunks_exact(run).enumerate() {
+                // SAFETY: the entries of the group's rings are this task's alone.
+                unsafe { g_out.write_slice(j * block + rings.start * stride, src) };
             }
         });
         // step 2: Legendre transforms per chunk of m
-        let n_chunks = l_max / M_CHUNK + 1;
         // each chunk writes its orders' coefficients straight into the flat index: the chunks'
         // index sets l(l+1) ± m are disjoint, and a chunk's 16 m share cache lines
         let out = SharedOut {
@@ -1139,7 +1097,6 @@ impl ShtPlan {
                 plan: self,
                 chunk,
                 g: &g,
-                per_r,
                 c,
                 out,
             })
@@ -1152,9 +1109,102 @@ impl ShtPlan {
         Ok(())
     }
 
+    /// Step 1 of analysis for the consecutive rings `rings`: the weighted Fourier
+    /// coefficients of each, into `group` laid out as g ([`Self::fourier_at`]) for these
+    /// rings alone: [m / M_CHUNK][ring − rings.start][m mod M_CHUNK][k][re/im].
+    #[allow(clippy::too_many_arguments)]
+    fn ring_group_fourier(
+        &self,
+        samples: &[f64],
+        weighted: bool,
+        l_max: usize,
+        c: usize,
+        rings: std::ops::Range<usize>,
+        group: &mut [f64],
+        bufs: &mut LaneBufs,
+        (n_max, scratch_max): (usize, usize),
+    ) {
+        let stride = M_CHUNK * c * 2;
+        let chunk_stride = rings.len() * stride;
+        let r0 = rings.start;
+        if let Some(f4) = self.lanes_fft(rings.clone()) {
+            // every ring of the group one length: eight signals (ring, channel) at a time
+            let n = f4.len();
+            let ring: Vec<_> = rings
+                .map(|r| {
+                    let wr = if weighted { self.grid.weights[r] } else { 1.0 };
+                    (self.grid.offset(r), wr, ring_phases(self.grid.phi0[r], l_max))
+                })
+                .collect();
+            let mut one = vec![Complex::new(0.0, 0.0); n / 2 + 1];
+            f4.forward_each(
+                bufs,
+                ring.len() * c,
+                |s0, live, z| {
+                    if c == 1 && live == LANES {
+                        // one channel, a full batch: the eight rings' rows read side by
+                        // side, each value's lanes filled together (one pass over z)
+                        let rows: [&[f64]; LANES] = std::array::from_fn(|l| &samples[ring[s0 + l].0..][..n]);
+                        for (j, v) in z.iter_mut().enumerate() {
+                            for (l, r) in rows.iter().enumerate() {
+                                v.re[l] = r[2 * j];
+                                v.im[l] = r[2 * j + 1];
+                            }
+                        }
+                        return;
+                    }
+                    for l in 0..live {
+                        let s = s0 + l;
+                        let (off, k) = (ring[s / c].0, s % c);
+                        if c == 1 {
+                            Z::put_samples(z, l, |j| samples[off + j]);
+                        } else {
+                            Z::put_samples(z, l, |j| samples[(off + j) * c + k]);
+                        }
+                    }
+                },
+                |s, l, spec| {
+                    let (dr, k) = (s / c, s % c);
+                    let (_, wr, phases) = &ring[dr];
+                    for (o, v) in one.iter_mut().zip(spec) {
+                        *o = Complex::new(v.re[l], v.im[l]);
+                    }
+                    ring_fourier(&mut group[dr * stride..], chunk_stride, &one, n, k, c, *wr, phases.as_deref(), l_max);
+                },
+            );
+            return;
+        }
+        let mut inp = vec![0.0; if c == 1 { 0 } else { n_max }];
+        let mut spec_buf = vec![Complex::new(0.0, 0.0); n_max / 2 + 1];
+        let mut scratch = vec![Complex::new(0.0, 0.0); scratch_max];
+        for dr in 0..rings.len() {
+            let out = &mut group[dr * stride..];
+            let r = r0 + dr;
+            let n = self.grid.n_phi[r];
+            let fft = &self.ffts[self.ring_fft[r]];
+            let spec = &mut spec_buf[..n / 2 + 1];
+            let off = self.grid.offset(r);
+            let wr = if weighted { self.grid.weights[r] } else { 1.0 };
+            let phases = ring_phases(self.grid.phi0[r], l_max);
+            for k in 0..c {
+                if c == 1 {
+                    // one channel: the ring's samples are contiguous, the FFT reads them
+                    fft.forward(&samples[off..off + n], spec, &mut scratch);
+                } else {
+                    let inp = &mut inp[..n];
+                    for (j, v) in inp.iter_mut().enumerate() {
+                        *v = samples[(off + j) * c + k];
+                    }
+                    fft.forward(inp, spec, &mut scratch);
+                }
+                ring_fourier(out, chunk_stride, spec, n, k, c, wr, phases.as_deref(), l_max);
+            }
+        }
+    }
+
     /// Step 2 of analysis for the columns m0..m0+16, written into `coeffs`.
     #[inline(always)]
-    fn anal_chunk(&self, chunk: usize, g: &[f64], per_r: usize, c: usize, coeffs: SharedOut) {
+    fn anal_chunk(&self, chunk: usize, g: &[f64], c: usize, coeffs: SharedOut) {
         let l_max = self.l_max;
         let m0 = chunk * M_CHUNK;
         let m1 = (m0 + M_CHUNK).min(l_max + 1);
@@ -1180,20 +1230,20 @@ impl ShtPlan {
             while table && ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.anal_table_column::<1>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
-                    2 => self.anal_table_column::<2>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
-                    3 => self.anal_table_column::<3>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
-                    _ => self.anal_table_column::<4>(m, ch0, c, g, per_r, cre, cim, &mut part_buf),
+                    1 => self.anal_table_column::<1>(m, ch0, c, g, cre, cim, &mut part_buf),
+                    2 => self.anal_table_column::<2>(m, ch0, c, g, cre, cim, &mut part_buf),
+                    3 => self.anal_table_column::<3>(m, ch0, c, g, cre, cim, &mut part_buf),
+                    _ => self.anal_table_column::<4>(m, ch0, c, g, cre, cim, &mut part_buf),
                 }
                 ch0 += cg;
             }
             while ch0 < c {
                 let cg = (c - ch0).min(4);
                 match cg {
-                    1 => self.anal_column::<1>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
-                    2 => self.anal_column::<2>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
-                    3 => self.anal_column::<3>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
-                    _ => self.anal_column::<4>(m, ch0, c, col, &seeds, g, per_r, cre, cim),
+                    1 => self.anal_column::<1>(m, ch0, c, col, &seeds, g, cre, cim),
+                    2 => self.anal_column::<2>(m, ch0, c, col, &seeds, g, cre, cim),
+                    3 => self.anal_column::<3>(m, ch0, c, col, &seeds, g, cre, cim),
+                    _ => self.anal_column::<4>(m, ch0, c, col, &seeds, g, cre, cim),
                 }
                 ch0 += cg;
             }
@@ -1237,7 +1287,6 @@ impl ShtPlan {
         col: &Column,
         seeds: &[[Scaled; W]],
         g: &[f64],
-        per_r: usize,
         cre: &mut [f64],
         cim: &mut [f64],
     ) {
@@ -1252,29 +1301,24 @@ impl ShtPlan {
                 bi += 1;
                 continue;
             };
-            // the inputs of a ring pair at order m lie a ring's row apart: cache misses the
-            // hardware prefetchers do not foresee (9 % of GL 1024 analysis), so fetch those
-            // of the blocks after the next while this one runs
-            let off = (m * c + ch0) * 2;
-            for ahead in [bi + 2, bi + 3] {
-                if let Some(rings) = self.block_rings.get(ahead) {
-                    for &r in rings.iter().flatten() {
-                        prefetch(g, r * per_r + off);
-                    }
-                }
-            }
             let (z, t) = self.lanes_zt(b0);
             // the odd part scaled by z: λ_k stands for P̄_{m+2k+1} / z
-            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &z);
-            if CG <= 2 && self.simd && self.avx512 && plain(sd) {
-                // two blocks at once where both start unscaled (as in synthesis); with more
-                // channels one block's FMAs already hide the recurrence's latency
+            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, g, &z);
+            if CG <= 2 && self.simd && plain(sd) {
+                // two blocks at once where both start unscaled (as in synthesis): on AVX-512
+                // to hide the recurrence's latency (with more channels one block's FMAs
+                // already do), on AVX2 to halve the traffic of the partial sums
                 if let Some((c0, c1)) = self.plain_active_block(seeds, bi + 1, m) {
                     let (z2, t2) = self.lanes_zt(c0);
-                    let x2 = self.block_inputs::<CG>((c0, c1), m, ch0, c, (g, per_r), &z2);
+                    let x2 = self.block_inputs::<CG>((c0, c1), m, ch0, c, g, &z2);
                     let l0 = [sd.map(|s| s.mant * lam0), seeds[bi + 1].map(|s| s.mant * lam0)];
-                    // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
-                    unsafe { avx512::anal2::<CG>(&col.rec, [&t, &t2], [&x, &x2], &l0, &mut part) };
+                    if self.avx512 {
+                        // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
+                        unsafe { avx512::anal2::<CG>(&col.rec, [&t, &t2], [&x, &x2], &l0, &mut part) };
+                    } else {
+                        // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
+                        unsafe { avx2::anal2::<CG>(&col.rec, [&t, &t2], [&x, &x2], &l0, &mut part) };
+                    }
                     bi += 2;
                     continue;
                 }
@@ -1332,7 +1376,6 @@ impl ShtPlan {
         ch0: usize,
         c: usize,
         g: &[f64],
-        per_r: usize,
         cre: &mut [f64],
         cim: &mut [f64],
         part_buf: &mut Vec<f64>,
@@ -1355,11 +1398,12 @@ impl ShtPlan {
             };
             let tab = &col[bi * len * W..(bi + 1) * len * W];
             // (the AVX2 kernel gathers its inputs from g itself, in registers)
+            let (base, stride) = self.fourier_at(c, m);
             let inputs = BlockInputs {
                 g,
                 rings: &self.block_rings[bi],
-                per_r,
-                off: (m * c + ch0) * 2,
+                stride,
+                off: base + ch0 * 2,
             };
             match (self.simd, first) {
                 // SAFETY: `avx512` is set only where the CPU has AVX-512F, AVX2 and FMA.
@@ -1372,7 +1416,7 @@ impl ShtPlan {
                 (true, false) => unsafe { avx2::anal_table::<CG, false>(tab, &inputs, part) },
                 (false, _) => {
                     // the odd part as it is (× 1, exact): the table holds P̄ itself
-                    let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, (g, per_r), &[1.0; W]);
+                    let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, g, &[1.0; W]);
                     anal_table_kernel::<CG>(tab, &x, part, first)
                 }
             }
@@ -1706,7 +1750,6 @@ struct AnalChunk<'a> {
     plan: &'a ShtPlan,
     chunk: usize,
     g: &'a [f64],
-    per_r: usize,
     c: usize,
     out: SharedOut,
 }
@@ -1716,17 +1759,17 @@ impl pulp::WithSimd for AnalChunk<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.plan
-            .anal_chunk(self.chunk, self.g, self.per_r, self.c, self.out)
+            .anal_chunk(self.chunk, self.g, self.c, self.out)
     }
 }
 
-/// Where a block's analysis inputs lie in `g` (the per-ring Fourier coefficients, rows of
-/// `per_r` with a zero row last): lane w reads the north ring `rings[0][w]` and the south
-/// ring `rings[1][w]`, channel ch at `off` + 2 ch.
+/// Where a block's analysis inputs lie in `g` (the Fourier coefficients of one order, `stride`
+/// values per ring, a ring of zeros last): lane w reads the north ring `rings[0][w]` and the
+/// south ring `rings[1][w]`, channel ch at ring · `stride` + `off` + 2 ch.
 struct BlockInputs<'a> {
     g: &'a [f64],
     rings: &'a [[usize; W]; 2],
-    per_r: usize,
+    stride: usize,
     off: usize,
 }
 
@@ -1763,6 +1806,18 @@ impl SharedOut {
         unsafe { *self.ptr.add(i) = v };
     }
 
+    /// Entries i..i + v.len() from `v`.
+    ///
+    /// # Safety
+    /// As [`Self::write`], for each.
+    #[inline(always)]
+    unsafe fn write_slice(self, i: usize, v: &[f64]) {
+        assert!(i + v.len() <= self.len);
+        // SAFETY: in bounds (asserted); exclusive by the caller's contract; `v` is another
+        // array (a task's own buffer).
+        unsafe { std::ptr::copy_nonoverlapping(v.as_ptr(), self.ptr.add(i), v.len()) };
+    }
+
     /// Entries i and i + 1.
     ///
     /// # Safety
@@ -1778,27 +1833,15 @@ impl SharedOut {
     }
 }
 
-/// `f(i, chunk, state)` over consecutive chunks of `len` values: on the calling thread for
-/// one thread (no pool hand-off), else in the pool of `threads`. The chunks are the same
-/// either way, so the bits are too. `init` makes the work space `state`, once per task.
-fn for_chunks<T>(
-    threads: Threads,
-    data: &mut [f64],
-    len: usize,
-    init: impl Fn() -> T + Sync + Send,
-    f: impl Fn(usize, &mut [f64], &mut T) + Sync + Send,
-) {
+/// `f(i, state)` for the tasks i in 0..n: on the calling thread for one thread (no pool
+/// hand-off), else in the pool of `threads`. `init` makes the work space `state`, once per
+/// worker; a task's result may not depend on what an earlier task left in it.
+fn for_tasks<T>(threads: Threads, n: usize, init: impl Fn() -> T + Sync + Send, f: impl Fn(usize, &mut T) + Sync + Send) {
     if threads.resolve() <= 1 {
         let mut state = init();
-        data.chunks_mut(len.max(1))
-            .enumerate()
-            .for_each(|(i, c)| f(i, c, &mut state));
+        (0..n).for_each(|i| f(i, &mut state));
     } else {
-        install(threads, || {
-            data.par_chunks_mut(len.max(1))
-                .enumerate()
-                .for_each_init(&init, |state, (i, c)| f(i, c, state))
-        });
+        install(threads, || (0..n).into_par_iter().for_each_init(&init, |state, i| f(i, state)));
     }
 }
 
@@ -1891,10 +1934,12 @@ fn lane_spectrum(
 
 /// A ring's part of analysis step 1 for channel k: from its spectrum Z (n/2 + 1 values of
 /// its real FFT of length n), $S_m = e^{-im\phi_0} Z_{m \bmod n}$ (Z_{n−b} conjugated past
-/// n/2) times the ring weight, into `out` as [m][channel][re, −im].
+/// n/2) times the ring weight, into `out` as [m / M_CHUNK][m mod M_CHUNK][channel][re, −im],
+/// the runs of M_CHUNK orders `chunk_stride` apart (M_CHUNK · 2c: one row [m][channel]).
 #[allow(clippy::too_many_arguments)]
 fn ring_fourier(
     out: &mut [f64],
+    chunk_stride: usize,
     spec: &[Complex<f64>],
     n: usize,
     k: usize,
@@ -1903,23 +1948,18 @@ fn ring_fourier(
     phases: Option<&[Complex<f64>]>,
     l_max: usize,
 ) {
-    if 2 * l_max < n && phases.is_none() && c == 1 {
-        // nothing folds, φ0 = 0 and one channel: S_m = Z_m, contiguous
-        out[0] = wr * spec[0].re;
-        out[1] = 0.0;
-        let o = &mut out[2..2 * (l_max + 1)];
-        for (o, z) in o.chunks_exact_mut(2).zip(&spec[1..=l_max]) {
-            o[0] = wr * z.re;
-            o[1] = -wr * z.im;
-        }
-        return;
-    }
+    let at = |m: usize| (m / M_CHUNK) * chunk_stride + (m % M_CHUNK) * 2 * c + 2 * k;
     if 2 * l_max < n && phases.is_none() {
-        // nothing folds and φ0 = 0: S_m = Z_m
-        for (m, (o, z)) in out.chunks_exact_mut(2 * c).zip(spec.iter()).enumerate() {
-            o[2 * k] = wr * z.re;
-            o[2 * k + 1] = if m == 0 { 0.0 } else { -wr * z.im };
+        // nothing folds and φ0 = 0: S_m = Z_m, in runs of M_CHUNK orders
+        for m0 in (0..=l_max).step_by(M_CHUNK) {
+            let run = &spec[m0..=l_max.min(m0 + M_CHUNK - 1)];
+            let o = &mut out[at(m0)..][..2 * c * (run.len() - 1) + 2];
+            for (i, z) in run.iter().enumerate() {
+                o[2 * c * i] = wr * z.re;
+                o[2 * c * i + 1] = -wr * z.im;
+            }
         }
+        out[at(0) + 1] = 0.0;
         return;
     }
     // b = m mod n, kept by increments (a division per m costs more than the rest)
@@ -1941,7 +1981,7 @@ fn ring_fourier(
             None => zb,
             Some(ph) => zb * ph[m].conj(),
         };
-        let o = (m * c + k) * 2;
+        let o = at(m);
         out[o] = wr * s.re;
         out[o + 1] = if m == 0 { 0.0 } else { -wr * s.im };
     }
@@ -2090,6 +2130,17 @@ mod avx2 {
 
     // (the plan runs these where crate::fft::simd_levels() finds AVX2 and FMA)
 
+    /// Keeps the code that computes `a` and `b` before the memory reads that follow: an
+    /// empty `asm` block that takes both in registers and may read memory, which the
+    /// compiler's scheduler does not reorder. Its only effect is on the order of the
+    /// instructions.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn issued_first(a: &mut __m256d, b: &mut __m256d) {
+        // SAFETY: the block is empty: it changes no register, flag or memory.
+        unsafe { std::arch::asm!("/* {0} {1} */", inout(ymm_reg) *a, inout(ymm_reg) *b, options(nostack, preserves_flags)) };
+    }
+
     /// The W = 8 lanes of `v` as two ymm halves.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
@@ -2134,6 +2185,14 @@ mod avx2 {
                 }
             }
             for k in k0..kmax {
+                // the recurrence's step first: it is the loop's critical path (an FMA's
+                // latency per step), and an out-of-order core that issues the oldest ready
+                // operation first would otherwise queue it behind the step's 8 CG sums
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
+                let mut na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
+                let mut nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
+                issued_first(&mut na, &mut nb);
                 let cf = cp.add(k * 4 * CG);
                 for g in 0..CG {
                     for q in 0..4 {
@@ -2142,10 +2201,6 @@ mod avx2 {
                         a[g][q][1] = _mm256_fmadd_pd(p0b, c, a[g][q][1]);
                     }
                 }
-                let r = rp.add(2 * k);
-                let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
-                let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
-                let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
                 p1a = p0a;
                 p1b = p0b;
                 p0a = na;
@@ -2234,9 +2289,8 @@ mod avx2 {
     /// sums as the scalar gather (same bits), without its stores and reloads.
     #[inline(always)]
     pub(super) unsafe fn gather<const CG: usize>(x: &BlockInputs<'_>) -> ([[__m256d; 4]; CG], [[__m256d; 4]; CG]) {
-        let (per_r, off) = (x.per_r, x.off);
-        assert!(off + 2 * CG <= per_r);
-        assert!(x.rings.iter().flatten().all(|&r| (r + 1) * per_r <= x.g.len()));
+        let (stride, off) = (x.stride, x.off);
+        assert!(x.rings.iter().flatten().all(|&r| r * stride + off + 2 * CG <= x.g.len()));
         let gp = x.g.as_ptr();
         let mut xa = [[_mm256_setzero_pd(); 4]; CG];
         let mut xb = [[_mm256_setzero_pd(); 4]; CG];
@@ -2245,7 +2299,7 @@ mod avx2 {
             // lanes h..h+4 of ring set `s` for channel g: (re, im) pairs of lanes h, h + 2 in
             // one register and h + 1, h + 3 in the other, so that unpacking gives lane order
             let lanes = |s: usize, h: usize, g: usize| {
-                let at = |w: usize| gp.add(x.rings[s][h + w] * per_r + off + 2 * g);
+                let at = |w: usize| gp.add(x.rings[s][h + w] * stride + off + 2 * g);
                 let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(0))), _mm_loadu_pd(at(2)));
                 let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(1))), _mm_loadu_pd(at(3)));
                 (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b))
@@ -2354,29 +2408,94 @@ mod avx2 {
                     xb[g][q] = _mm256_loadu_pd(x[g][q].as_ptr().add(4));
                 }
             }
-            let mut k = k0;
-            loop {
-                let row = pp.add(k * 16 * CG);
-                for g in 0..CG {
-                    for q in 0..4 {
-                        let ptr = row.add((g * 4 + q) * 4);
-                        let v = _mm256_fmadd_pd(p0a, xa[g][q], _mm256_loadu_pd(ptr));
-                        _mm256_storeu_pd(ptr, _mm256_fmadd_pd(p0b, xb[g][q], v));
+            #[inline(always)]
+            unsafe fn sums<const CG: usize>(row: *mut f64, p: (__m256d, __m256d), xa: &[[__m256d; 4]; CG], xb: &[[__m256d; 4]; CG]) {
+                // SAFETY: the caller's row holds 16 CG values.
+                unsafe {
+                    for g in 0..CG {
+                        for q in 0..4 {
+                            let ptr = row.add((g * 4 + q) * 4);
+                            let v = _mm256_fmadd_pd(p.0, xa[g][q], _mm256_loadu_pd(ptr));
+                            _mm256_storeu_pd(ptr, _mm256_fmadd_pd(p.1, xb[g][q], v));
+                        }
                     }
                 }
-                if k == kmax {
-                    break;
-                }
+            }
+            for k in k0..kmax {
+                // the recurrence's step first (as in `synth`: the critical path)
                 let r = rp.add(2 * k);
                 let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
-                let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
-                let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
+                let mut na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), p0a, p1a);
+                let mut nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), p0b, p1b);
+                issued_first(&mut na, &mut nb);
+                sums::<CG>(pp.add(k * 16 * CG), (p0a, p0b), &xa, &xb);
                 p1a = p0a;
                 p1b = p0b;
                 p0a = na;
                 p0b = nb;
-                k += 1;
             }
+            sums::<CG>(pp.add(kmax * 16 * CG), (p0a, p0b), &xa, &xb);
+        }
+    }
+
+    /// [`anal`] of two blocks at once, both from k = 0 with λ_{−1} = 0: per k and four-lane
+    /// sum the first block's terms (lanes 0–3, 4–7), then the second's, the order of [`anal`]
+    /// on one block after the other (the same bits). The rows of partial sums, which outgrow
+    /// L1 at low m (128 CG bytes per k), are read and written once per two blocks; the
+    /// inputs, which no longer fit in registers, are read from memory (L1).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn anal2<const CG: usize>(
+        rec: &[[f64; 2]],
+        t: [&[f64; W]; 2],
+        x: [&[[[f64; W]; 4]; CG]; 2],
+        l0: &[[f64; W]; 2],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let kmax = part.len() - 1;
+        assert!(rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        let pp = part.as_mut_ptr() as *mut f64;
+        let xp = [x[0].as_ptr() as *const f64, x[1].as_ptr() as *const f64];
+        // SAFETY: as in `anal`; each x[b] holds 32 CG values.
+        unsafe {
+            let t = [halves(t[0]), halves(t[1])];
+            let mut p0 = [halves(&l0[0]), halves(&l0[1])];
+            let mut p1 = [(_mm256_setzero_pd(), _mm256_setzero_pd()); 2];
+            #[inline(always)]
+            unsafe fn sums<const CG: usize>(row: *mut f64, p: &[(__m256d, __m256d); 2], xp: &[*const f64; 2]) {
+                // SAFETY: the caller's row holds 16 CG values, each xp[b] 32 CG.
+                unsafe {
+                    for g in 0..CG {
+                        for q in 0..4 {
+                            let ptr = row.add((g * 4 + q) * 4);
+                            let mut v = _mm256_loadu_pd(ptr);
+                            for (b, pb) in p.iter().enumerate() {
+                                let xq = xp[b].add((g * 4 + q) * W);
+                                v = _mm256_fmadd_pd(pb.0, _mm256_loadu_pd(xq), v);
+                                v = _mm256_fmadd_pd(pb.1, _mm256_loadu_pd(xq.add(4)), v);
+                            }
+                            _mm256_storeu_pd(ptr, v);
+                        }
+                    }
+                }
+            }
+            for k in 0..kmax {
+                let r = rp.add(2 * k);
+                let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
+                let mut n = [(_mm256_setzero_pd(), _mm256_setzero_pd()); 2];
+                for b in 0..2 {
+                    n[b].0 = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, t[b].0, rb), p0[b].0, p1[b].0);
+                    n[b].1 = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, t[b].1, rb), p0[b].1, p1[b].1);
+                }
+                sums::<CG>(pp.add(k * 16 * CG), &p0, &xp);
+                p1 = p0;
+                p0 = n;
+            }
+            sums::<CG>(pp.add(kmax * 16 * CG), &p0, &xp);
         }
     }
 }
@@ -2823,6 +2942,15 @@ mod avx2 {
         _: usize,
         _: usize,
         _: &mut [[[f64; W]; 4]; CG],
+    ) {
+        unreachable!()
+    }
+    pub unsafe fn anal2<const CG: usize>(
+        _: &[[f64; 2]],
+        _: [&[f64; W]; 2],
+        _: [&[[[f64; W]; 4]; CG]; 2],
+        _: &[[f64; W]; 2],
+        _: &mut [[[[f64; 4]; 4]; CG]],
     ) {
         unreachable!()
     }
