@@ -1124,7 +1124,7 @@ impl ShtPlan {
         bufs: &mut LaneBufs,
         (n_max, scratch_max): (usize, usize),
     ) {
-        let stride = M_CHUNK * c * 2;
+        let (_, stride) = self.fourier_at(c, 0);
         let chunk_stride = rings.len() * stride;
         let r0 = rings.start;
         if let Some(f4) = self.lanes_fft(rings.clone()) {
