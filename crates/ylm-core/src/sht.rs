@@ -91,6 +91,9 @@ use std::collections::HashMap;
 const W: usize = 8;
 /// m values per parallel task (fixed, so the split never depends on the thread count).
 const M_CHUNK: usize = 16;
+/// Blocks per group in the AVX2 analysis of one channel ([`ShtPlan::anal_groups`]): 16
+/// blocks' state, 7 KB, stays in L1 with the rows it sums into.
+const GROUP: usize = 16;
 
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -1295,6 +1298,10 @@ impl ShtPlan {
         let mut part = vec![[[[0.0f64; 4]; 4]; CG]; col.kmax + 1];
         let lam0 = self.sq.sq[2 * m + 3];
         let mut bi = 0;
+        if CG == 1 && self.simd && !self.avx512 {
+            self.anal_groups::<CG>(m, ch0, c, col, seeds, g, &mut part);
+            bi = seeds.len();
+        }
         while bi < seeds.len() {
             let sd = &seeds[bi];
             let Some((b0, b1)) = self.active_block(bi, m) else {
@@ -1336,7 +1343,7 @@ impl ShtPlan {
                     unsafe { avx512::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
                 } else if self.simd {
                     // SAFETY: `simd` is set only where the CPU has AVX2 and FMA.
-                    unsafe { avx2::anal::<CG>(&col.rec, &t, &x, k0, &l0, &l1, &mut part) };
+                    unsafe { avx2::anal::<CG>(&col.rec, &t, &x, (k0, col.kmax + 1), &l0, &l1, &mut part) };
                 } else {
                     anal_kernel::<CG>(&col.rec, &t, &x, k0, l0, l1, &mut part);
                 }
@@ -1365,6 +1372,127 @@ impl ShtPlan {
 }
 
 impl ShtPlan {
+    /// [`Self::anal_column`]'s partial sums on AVX2 (`avx512` unset): the active blocks in
+    /// groups of up to [`GROUP`], summed by [`avx2::anal_group`] with degrees outer, so that
+    /// each row of `part` is read and written once per group rather than once per block (the
+    /// rows outgrow L1 at low m: 128 CG bytes per k). Every block's scaled phase runs first,
+    /// its contributions kept; then per group each block adds them and runs alone from where
+    /// it turned plain up to the group's latest start, and the group runs together from
+    /// there. Per row the blocks' terms come in block order, as in the loop of
+    /// [`Self::anal_column`] (the same bits). A block whose column ends in its scaled phase
+    /// closes the group before it.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn anal_groups<const CG: usize>(
+        &self,
+        m: usize,
+        ch0: usize,
+        c: usize,
+        col: &Column,
+        seeds: &[[Scaled; W]],
+        g: &[f64],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        let lam0 = self.sq.sq[2 * m + 3];
+        let mut group: Vec<GroupBlock<CG>> = Vec::with_capacity(GROUP);
+        // per block of the group: the step where it turned plain, the end of its kept
+        // contributions in `visits` (k, λ_k masked)
+        let mut starts: Vec<(usize, usize)> = Vec::with_capacity(GROUP);
+        let mut visits: Vec<(usize, [f64; W])> = Vec::new();
+        for (bi, sd) in seeds.iter().enumerate() {
+            let Some((b0, b1)) = self.active_block(bi, m) else {
+                continue;
+            };
+            let (z, t) = self.lanes_zt(b0);
+            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, g, &z);
+            let start = if plain(sd) {
+                Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
+            } else {
+                // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+                unsafe { avx2::scaled(&col.rec, &t, sd, lam0, col.kmax, &mut visits) }
+            };
+            match start {
+                Some((k0, l0, l1)) => {
+                    group.push(GroupBlock { t, lam: [l0, l1], x });
+                    starts.push((k0, visits.len()));
+                    if group.len() == GROUP {
+                        self.run_group(col, &mut group, &mut starts, &visits, part);
+                        visits.clear();
+                    }
+                }
+                None => {
+                    let v0 = starts.last().map_or(0, |s| s.1);
+                    self.run_group(col, &mut group, &mut starts, &visits, part);
+                    for (k, v) in &visits[v0..] {
+                        anal_visit::<CG>(&mut part[*k], &x, v);
+                    }
+                    visits.clear();
+                }
+            }
+        }
+        self.run_group(col, &mut group, &mut starts, &visits, part);
+    }
+
+    /// One group of [`Self::anal_groups`], emptied.
+    #[inline(always)]
+    fn run_group<const CG: usize>(
+        &self,
+        col: &Column,
+        group: &mut Vec<GroupBlock<CG>>,
+        starts: &mut Vec<(usize, usize)>,
+        visits: &[(usize, [f64; W])],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        let Some(k_all) = starts.iter().map(|s| s.0).max() else {
+            return;
+        };
+        let kmax = col.kmax;
+        if starts.windows(2).all(|w| w[0].0 >= w[1].0) {
+            // Blocks turn plain no earlier than those after them (the usual order, from the
+            // poles): at each row the blocks with kept contributions come before the plain
+            // ones, so all kept ones go first, and each block joins the group kernel where it
+            // turns plain (the same order per row as block after block).
+            let mut v0 = 0;
+            for (b, &(_, v1)) in group.iter().zip(starts.iter()) {
+                for (k, v) in &visits[v0..v1] {
+                    anal_visit::<CG>(&mut part[*k], &b.x, v);
+                }
+                v0 = v1;
+            }
+            let mut j = group.len();
+            let mut k = starts[j - 1].0;
+            while k <= kmax {
+                while j > 0 && starts[j - 1].0 <= k {
+                    j -= 1;
+                }
+                let next = if j > 0 { starts[j - 1].0 } else { kmax + 1 };
+                // SAFETY: groups run only where `simd` is set (AVX2 and FMA); k < next ≤ K + 1.
+                unsafe { avx2::anal_group::<CG>(&col.rec, &mut group[j..], (k, next), part) };
+                k = next;
+            }
+            group.clear();
+            starts.clear();
+            return;
+        }
+        let mut v0 = 0;
+        for (b, &(k0, v1)) in group.iter_mut().zip(starts.iter()) {
+            for (k, v) in &visits[v0..v1] {
+                anal_visit::<CG>(&mut part[*k], &b.x, v);
+            }
+            v0 = v1;
+            if k0 < k_all {
+                // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+                let (l0, l1) = unsafe { avx2::anal::<CG>(&col.rec, &b.t, &b.x, (k0, k_all), &b.lam[0], &b.lam[1], part) };
+                b.lam = [l0, l1];
+            }
+        }
+        // SAFETY: as above; k_all ≤ K (a scaled phase that reaches K without turning plain
+        // returns None).
+        unsafe { avx2::anal_group::<CG>(&col.rec, group, (k_all, kmax + 1), part) };
+        group.clear();
+        starts.clear();
+    }
+
     /// [`Self::anal_column`] from the Legendre table: the inputs of each pair as
     /// north + south (even degrees l − m) and north − south (odd), summed against the table
     /// lane-wise per degree, then across the four lanes.
@@ -1771,6 +1899,17 @@ struct BlockInputs<'a> {
     rings: &'a [[usize; W]; 2],
     stride: usize,
     off: usize,
+}
+
+/// One block's state in [`ShtPlan::anal_groups`]: t = z² of its lanes, (λ_k, λ_{k−1}) and
+/// its inputs [channel][q][lane] ([`ShtPlan::block_inputs`]), in this order
+/// ([`avx2::anal_group`] reads it by offset).
+#[derive(Clone, Copy)]
+#[repr(C)]
+struct GroupBlock<const CG: usize> {
+    t: [f64; W],
+    lam: [[f64; W]; 2],
+    x: [[[f64; W]; 4]; CG],
 }
 
 /// [`ShtPlan::ring_offsets`]: per pair, the starts of its north and south rings' rows of
@@ -2374,7 +2513,8 @@ mod avx2 {
         }
     }
 
-    /// [`super::anal_kernel`] (W = 8: two halves, summed into the four-lane partials).
+    /// [`super::anal_kernel`] (W = 8: two halves, summed into the four-lane partials) on the
+    /// rows k0..k1 (k1 ≤ K + 1), returning the state (λ_{k1}, λ_{k1−1}) where k1 ≤ K.
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
@@ -2384,14 +2524,14 @@ mod avx2 {
         rec: &[[f64; 2]],
         t: &[f64; W],
         x: &[[[f64; W]; 4]; CG],
-        k0: usize,
+        (k0, k1): (usize, usize),
         l0: &[f64; W],
         l1: &[f64; W],
         part: &mut [[[[f64; 4]; 4]; CG]],
-    ) {
+    ) -> ([f64; W], [f64; W]) {
         const { assert!(W == 8) };
         let kmax = part.len() - 1;
-        assert!(k0 <= kmax && rec.len() >= kmax);
+        assert!(k0 <= k1 && k1 <= kmax + 1 && rec.len() >= kmax);
         let rp = rec.as_ptr() as *const f64;
         let pp = part.as_mut_ptr() as *mut f64;
         // SAFETY: all lane arrays hold W = 8 values; part has kmax + 1 rows of 16 CG values
@@ -2421,7 +2561,7 @@ mod avx2 {
                     }
                 }
             }
-            for k in k0..kmax {
+            for k in k0..k1.min(kmax) {
                 // the recurrence's step first (as in `synth`: the critical path)
                 let r = rp.add(2 * k);
                 let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
@@ -2434,7 +2574,210 @@ mod avx2 {
                 p0a = na;
                 p0b = nb;
             }
-            sums::<CG>(pp.add(kmax * 16 * CG), (p0a, p0b), &xa, &xb);
+            if k1 > kmax {
+                sums::<CG>(pp.add(kmax * 16 * CG), (p0a, p0b), &xa, &xb);
+            }
+            let mut state = ([0.0; W], [0.0; W]);
+            _mm256_storeu_pd(state.0.as_mut_ptr(), p0a);
+            _mm256_storeu_pd(state.0.as_mut_ptr().add(4), p0b);
+            _mm256_storeu_pd(state.1.as_mut_ptr(), p1a);
+            _mm256_storeu_pd(state.1.as_mut_ptr().add(4), p1b);
+            state
+        }
+    }
+
+    /// [`super::scaled_phase`] with the contributions kept in `visits` as (k, λ_k masked)
+    /// rather than visited: the same operations lane by lane (the same bits), on two halves.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn scaled(
+        rec: &[[f64; 2]],
+        t: &[f64; W],
+        seeds: &[super::Scaled; W],
+        lam0: f64,
+        kmax: usize,
+        visits: &mut Vec<(usize, [f64; W])>,
+    ) -> Option<(usize, [f64; W], [f64; W])> {
+        const { assert!(W == 8) };
+        assert!(rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        // SAFETY: rec[k] is read for k < K only (asserted length); lane arrays hold 8 values.
+        unsafe {
+            let (ta, tb) = halves(t);
+            let (mut l0a, mut l0b) = halves(&seeds.map(|s| s.mant * lam0));
+            let (mut l1a, mut l1b) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            // the binary exponents in steps of 2^300, as f64 (small integers: exact)
+            let (mut ea, mut eb) = halves(&seeds.map(|s| s.exp as f64));
+            let zero = _mm256_setzero_pd();
+            let one = _mm256_set1_pd(1.0);
+            let down = _mm256_set1_pd(2f64.powi(-300));
+            let big = _mm256_set1_pd(1.427_247_692_705_959_9e45);
+            let sign = _mm256_set1_pd(-0.0);
+            let mut k = 0;
+            loop {
+                let (za, zb) = (_mm256_cmp_pd::<_CMP_EQ_OQ>(ea, zero), _mm256_cmp_pd::<_CMP_EQ_OQ>(eb, zero));
+                if _mm256_movemask_pd(_mm256_and_pd(za, zb)) == 0xf {
+                    let mut state = ([0.0; W], [0.0; W]);
+                    _mm256_storeu_pd(state.0.as_mut_ptr(), l0a);
+                    _mm256_storeu_pd(state.0.as_mut_ptr().add(4), l0b);
+                    _mm256_storeu_pd(state.1.as_mut_ptr(), l1a);
+                    _mm256_storeu_pd(state.1.as_mut_ptr().add(4), l1b);
+                    return Some((k, state.0, state.1));
+                }
+                // the mask: 1 where the lane is representable (e = 0), else 0
+                let (ma, mb) = (_mm256_and_pd(za, one), _mm256_and_pd(zb, one));
+                let active = _mm256_movemask_pd(_mm256_or_pd(za, zb)) != 0;
+                for _ in 0..4 {
+                    if active {
+                        let mut v = [0.0; W];
+                        _mm256_storeu_pd(v.as_mut_ptr(), _mm256_mul_pd(l0a, ma));
+                        _mm256_storeu_pd(v.as_mut_ptr().add(4), _mm256_mul_pd(l0b, mb));
+                        visits.push((k, v));
+                    }
+                    if k == kmax {
+                        return None;
+                    }
+                    let r = rp.add(2 * k);
+                    let (ra, rb) = (_mm256_broadcast_sd(&*r), _mm256_broadcast_sd(&*r.add(1)));
+                    let na = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, ta, rb), l0a, l1a);
+                    let nb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra, tb, rb), l0b, l1b);
+                    (l1a, l1b, l0a, l0b) = (l0a, l0b, na, nb);
+                    k += 1;
+                }
+                // rescale where e < 0 and |λ_k| > 2^150
+                let rescale = |e: __m256d, l0: __m256d| {
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(e, zero), _mm256_cmp_pd::<_CMP_GT_OQ>(_mm256_andnot_pd(sign, l0), big))
+                };
+                let (ca, cb) = (rescale(ea, l0a), rescale(eb, l0b));
+                l0a = _mm256_blendv_pd(l0a, _mm256_mul_pd(l0a, down), ca);
+                l1a = _mm256_blendv_pd(l1a, _mm256_mul_pd(l1a, down), ca);
+                ea = _mm256_add_pd(ea, _mm256_and_pd(ca, one));
+                l0b = _mm256_blendv_pd(l0b, _mm256_mul_pd(l0b, down), cb);
+                l1b = _mm256_blendv_pd(l1b, _mm256_mul_pd(l1b, down), cb);
+                eb = _mm256_add_pd(eb, _mm256_and_pd(cb, one));
+            }
+        }
+    }
+
+    /// [`anal`] of a group of blocks at once from row k0 to K, degrees outer and blocks
+    /// inner (ducc0's order): a row's sums stay in registers while the blocks' recurrences
+    /// step in L1, two rows per pass over the group, which share each block's loads of t and
+    /// of its inputs. Per row and four-lane sum the blocks' terms come in block order, lanes
+    /// 0–3 before 4–7: the order of [`anal`] on one block after the other (the same bits).
+    /// The rows k0..k1 (k1 ≤ K + 1); each block's `lam` goes from (λ_{k0}, λ_{k0−1}) to
+    /// (λ_{k1}, λ_{k1−1}) where k1 ≤ K.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn anal_group<const CG: usize>(
+        rec: &[[f64; 2]],
+        blocks: &mut [super::GroupBlock<CG>],
+        (k0, k1): (usize, usize),
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        let kmax = part.len() - 1;
+        assert!(k0 < k1 && k1 <= kmax + 1 && rec.len() >= kmax);
+        let rp = rec.as_ptr() as *const f64;
+        let pp = part.as_mut_ptr() as *mut f64;
+        // (the step past K, whose result is never read, multiplies by zero)
+        let none = [0.0f64; 2];
+        // a block's values: t at 0, λ_k at W, λ_{k−1} at 2 W, the inputs [channel][q][lane]
+        // from 3 W (GroupBlock is repr(C))
+        const T: usize = 0;
+        const L0: usize = W;
+        const L1: usize = 2 * W;
+        const X: usize = 3 * W;
+        // SAFETY: part has K + 1 rows of 16 CG values and rec at least K rows of 2 (asserted);
+        // rows k and k + 1 < k1 ≤ K + 1 are read and written, and rec[k + 1] only where
+        // k + 1 < K.
+        unsafe {
+            let mut k = k0;
+            while k + 1 < k1 {
+                let r0 = rp.add(2 * k);
+                let r1 = if k + 1 < kmax { rp.add(2 * k + 2) } else { none.as_ptr() };
+                let (ra0, rb0) = (_mm256_broadcast_sd(&*r0), _mm256_broadcast_sd(&*r0.add(1)));
+                let (ra1, rb1) = (_mm256_broadcast_sd(&*r1), _mm256_broadcast_sd(&*r1.add(1)));
+                let (row0, row1) = (pp.add(k * 16 * CG), pp.add((k + 1) * 16 * CG));
+                let mut a0 = [[_mm256_setzero_pd(); 4]; CG];
+                let mut a1 = [[_mm256_setzero_pd(); 4]; CG];
+                for g in 0..CG {
+                    for q in 0..4 {
+                        a0[g][q] = _mm256_loadu_pd(row0.add((g * 4 + q) * 4));
+                        a1[g][q] = _mm256_loadu_pd(row1.add((g * 4 + q) * 4));
+                    }
+                }
+                for b in blocks.iter_mut() {
+                    let bp = (b as *mut super::GroupBlock<CG>).cast::<f64>();
+                    for h in [0, 4] {
+                        let t = _mm256_loadu_pd(bp.add(T + h));
+                        let la = _mm256_loadu_pd(bp.add(L0 + h));
+                        let mut lb = _mm256_loadu_pd(bp.add(L1 + h));
+                        for g in 0..CG {
+                            for q in 0..4 {
+                                let xq = _mm256_loadu_pd(bp.add(X + (g * 4 + q) * W + h));
+                                a0[g][q] = _mm256_fmadd_pd(la, xq, a0[g][q]);
+                            }
+                        }
+                        lb = _mm256_fmadd_pd(_mm256_fmadd_pd(ra0, t, rb0), la, lb);
+                        for g in 0..CG {
+                            for q in 0..4 {
+                                let xq = _mm256_loadu_pd(bp.add(X + (g * 4 + q) * W + h));
+                                a1[g][q] = _mm256_fmadd_pd(lb, xq, a1[g][q]);
+                            }
+                        }
+                        let la = _mm256_fmadd_pd(_mm256_fmadd_pd(ra1, t, rb1), lb, la);
+                        _mm256_storeu_pd(bp.add(L0 + h), la);
+                        _mm256_storeu_pd(bp.add(L1 + h), lb);
+                    }
+                }
+                for g in 0..CG {
+                    for q in 0..4 {
+                        _mm256_storeu_pd(row0.add((g * 4 + q) * 4), a0[g][q]);
+                        _mm256_storeu_pd(row1.add((g * 4 + q) * 4), a1[g][q]);
+                    }
+                }
+                k += 2;
+            }
+            if k < k1 {
+                // the last row, and the step to λ_{k1} where k1 ≤ K (rec[k] exists: k < K)
+                let row = pp.add(k * 16 * CG);
+                let r0 = if k1 <= kmax { rp.add(2 * k) } else { none.as_ptr() };
+                let (ra0, rb0) = (_mm256_broadcast_sd(&*r0), _mm256_broadcast_sd(&*r0.add(1)));
+                let mut a0 = [[_mm256_setzero_pd(); 4]; CG];
+                for g in 0..CG {
+                    for q in 0..4 {
+                        a0[g][q] = _mm256_loadu_pd(row.add((g * 4 + q) * 4));
+                    }
+                }
+                for b in blocks.iter_mut() {
+                    let bp = (b as *mut super::GroupBlock<CG>).cast::<f64>();
+                    for h in [0, 4] {
+                        let la = _mm256_loadu_pd(bp.add(L0 + h));
+                        for g in 0..CG {
+                            for q in 0..4 {
+                                let xq = _mm256_loadu_pd(bp.add(X + (g * 4 + q) * W + h));
+                                a0[g][q] = _mm256_fmadd_pd(la, xq, a0[g][q]);
+                            }
+                        }
+                        if k1 <= kmax {
+                            let t = _mm256_loadu_pd(bp.add(T + h));
+                            let lb = _mm256_loadu_pd(bp.add(L1 + h));
+                            let n = _mm256_fmadd_pd(_mm256_fmadd_pd(ra0, t, rb0), la, lb);
+                            _mm256_storeu_pd(bp.add(L0 + h), n);
+                            _mm256_storeu_pd(bp.add(L1 + h), la);
+                        }
+                    }
+                }
+                for g in 0..CG {
+                    for q in 0..4 {
+                        _mm256_storeu_pd(row.add((g * 4 + q) * 4), a0[g][q]);
+                    }
+                }
+            }
         }
     }
 
@@ -2978,9 +3321,27 @@ mod avx2 {
         _: &[[f64; 2]],
         _: &[f64; W],
         _: &[[[f64; W]; 4]; CG],
+        _: (usize, usize),
+        _: &[f64; W],
+        _: &[f64; W],
+        _: &mut [[[[f64; 4]; 4]; CG]],
+    ) -> ([f64; W], [f64; W]) {
+        unreachable!()
+    }
+    pub unsafe fn scaled(
+        _: &[[f64; 2]],
+        _: &[f64; W],
+        _: &[super::Scaled; W],
+        _: f64,
         _: usize,
-        _: &[f64; W],
-        _: &[f64; W],
+        _: &mut Vec<(usize, [f64; W])>,
+    ) -> Option<(usize, [f64; W], [f64; W])> {
+        unreachable!()
+    }
+    pub unsafe fn anal_group<const CG: usize>(
+        _: &[[f64; 2]],
+        _: &mut [super::GroupBlock<CG>],
+        _: (usize, usize),
         _: &mut [[[[f64; 4]; 4]; CG]],
     ) {
         unreachable!()
@@ -2990,6 +3351,7 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::GridKind;
     use crate::test_data::data;
 
 
@@ -3006,8 +3368,12 @@ mod tests {
         if !simd {
             return;
         }
+        // (l_max 300 and up on the recurrence: blocks in groups, with scaled starts and
+        // columns that end scaled; the Driscoll–Healy grid has a ring on the pole)
         let grids = [
             (RingGrid::gauss_legendre(301, 602).unwrap(), 300),
+            (RingGrid::gauss_legendre(601, 1202).unwrap(), 600),
+            (RingGrid::equiangular(GridKind::DriscollHealy, 402, 402).unwrap(), 200),
             (RingGrid::equirect(40, 80).unwrap(), 25),
         ];
         for (grid, l_max) in grids {
