@@ -1169,6 +1169,20 @@ impl ShtPlan {
                 |s, l, spec| {
                     let (dr, k) = (s / c, s % c);
                     let (_, wr, phases) = &ring[dr];
+                    if 2 * l_max < n && phases.is_none() {
+                        // ring_fourier's first case, read from the lane (the same values)
+                        let out = &mut group[dr * stride..];
+                        for m0 in (0..=l_max).step_by(M_CHUNK) {
+                            let run = &spec[m0..=l_max.min(m0 + M_CHUNK - 1)];
+                            let o = &mut out[(m0 / M_CHUNK) * chunk_stride + 2 * k..][..2 * c * (run.len() - 1) + 2];
+                            for (i, z) in run.iter().enumerate() {
+                                o[2 * c * i] = wr * z.re[l];
+                                o[2 * c * i + 1] = -wr * z.im[l];
+                            }
+                        }
+                        out[2 * k + 1] = 0.0;
+                        return;
+                    }
                     for (o, v) in one.iter_mut().zip(spec) {
                         *o = Complex::new(v.re[l], v.im[l]);
                     }
@@ -1400,11 +1414,23 @@ impl ShtPlan {
         let mut starts: Vec<(usize, usize)> = Vec::with_capacity(GROUP);
         let mut visits: Vec<(usize, [f64; W])> = Vec::new();
         for (bi, sd) in seeds.iter().enumerate() {
-            let Some((b0, b1)) = self.active_block(bi, m) else {
+            let Some((b0, _)) = self.active_block(bi, m) else {
                 continue;
             };
             let (z, t) = self.lanes_zt(b0);
-            let x = self.block_inputs::<CG>((b0, b1), m, ch0, c, g, &z);
+            let (base, stride) = self.fourier_at(c, m);
+            let rings = &self.block_rings[bi];
+            let inputs = BlockInputs { g, rings, stride, off: base + ch0 * 2 };
+            // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+            let x = unsafe { avx2::inputs::<CG>(&inputs, &z) };
+            if (m + 1) % 4 == 0 {
+                // the next column's inputs start a cache line: a hint to fetch it, since
+                // these reads missed every cache
+                let next = self.fourier_at(c, m + 1).0 + ch0 * 2;
+                for r in rings.iter().flatten() {
+                    prefetch(g, next + r * stride);
+                }
+            }
             let start = if plain(sd) {
                 Some((0, sd.map(|s| s.mant * lam0), [0.0; W]))
             } else {
@@ -2457,6 +2483,33 @@ mod avx2 {
             }
         }
         (xa, xb)
+    }
+
+    /// [`super::ShtPlan::block_inputs`] with odd = z, from [`gather`]: the same sums and
+    /// products (the same bits).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn inputs<const CG: usize>(x: &BlockInputs<'_>, z: &[f64; W]) -> [[[f64; W]; 4]; CG] {
+        let mut out = [[[0.0; W]; 4]; CG];
+        // SAFETY: `gather` checks its reads; every lane array holds 8 values.
+        unsafe {
+            let (xa, xb) = gather::<CG>(x);
+            let (za, zb) = halves(z);
+            for g in 0..CG {
+                for q in 0..4 {
+                    let (a, b) = if q < 2 {
+                        (xa[g][q], xb[g][q])
+                    } else {
+                        (_mm256_mul_pd(za, xa[g][q]), _mm256_mul_pd(zb, xb[g][q]))
+                    };
+                    _mm256_storeu_pd(out[g][q].as_mut_ptr(), a);
+                    _mm256_storeu_pd(out[g][q].as_mut_ptr().add(4), b);
+                }
+            }
+        }
+        out
     }
 
     /// [`super::anal_table_kernel`].

@@ -175,4 +175,18 @@ fn bad_shapes_and_values() {
     bad[3] = f64::NAN;
     assert!(matches!(plan.analysis(&bad, &mut c, 1, T1), Err(ylm_core::CoreError::NonFinite { row: 3, .. })));
     assert!(plan.analysis(&f[1..], &mut c, 1, T1).is_err());
+    // the rings' samples are checked by the tasks that transform them: the first bad sample
+    // is named whichever task finds one, and no coefficient is written
+    let g = RingGrid::gauss_legendre(41, 82).unwrap();
+    let plan = ShtPlan::new(g.clone(), 40, true).unwrap();
+    let mut bad = vec![0.5; g.n_samples() * 3];
+    bad[(g.offset(30) + 7) * 3 + 2] = f64::INFINITY;
+    bad[(g.offset(17) + 2) * 3 + 1] = f64::NAN;
+    for threads in [T1, Threads::Count(2), Threads::Count(4)] {
+        let mut c = vec![7.0; 41 * 41 * 3];
+        let e = plan.analysis(&bad, &mut c, 3, threads);
+        assert!(matches!(e, Err(ylm_core::CoreError::NonFinite { row, .. }) if row == g.offset(17) + 2), "{e:?}");
+        assert!(c.iter().all(|&v| v == 7.0), "coefficients written");
+        assert!(plan.adjoint_synthesis(&bad, &mut c, 3, threads).is_err());
+    }
 }
