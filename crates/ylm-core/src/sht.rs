@@ -1449,9 +1449,8 @@ impl ShtPlan {
                 None => {
                     let v0 = starts.last().map_or(0, |s| s.1);
                     self.run_group(col, &mut group, &mut starts, &visits, part);
-                    for (k, v) in &visits[v0..] {
-                        anal_visit::<CG>(&mut part[*k], &x, v);
-                    }
+                    // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+                    unsafe { avx2::replay::<CG>(&visits[v0..], &x, part) };
                     visits.clear();
                 }
             }
@@ -1480,9 +1479,8 @@ impl ShtPlan {
             // turns plain (the same order per row as block after block).
             let mut v0 = 0;
             for (b, &(_, v1)) in group.iter().zip(starts.iter()) {
-                for (k, v) in &visits[v0..v1] {
-                    anal_visit::<CG>(&mut part[*k], &b.x, v);
-                }
+                // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+                unsafe { avx2::replay::<CG>(&visits[v0..v1], &b.x, part) };
                 v0 = v1;
             }
             let mut j = group.len();
@@ -1502,9 +1500,8 @@ impl ShtPlan {
         }
         let mut v0 = 0;
         for (b, &(k0, v1)) in group.iter_mut().zip(starts.iter()) {
-            for (k, v) in &visits[v0..v1] {
-                anal_visit::<CG>(&mut part[*k], &b.x, v);
-            }
+            // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
+            unsafe { avx2::replay::<CG>(&visits[v0..v1], &b.x, part) };
             v0 = v1;
             if k0 < k_all {
                 // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
@@ -2714,6 +2711,41 @@ mod avx2 {
         }
     }
 
+    /// [`super::anal_visit`] of the kept contributions (k, λ_k masked) of a block with
+    /// inputs `x`: the same products and sums (not fused), in the same order (the same bits).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA ([`crate::fft::simd_levels`]).
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn replay<const CG: usize>(
+        visits: &[(usize, [f64; W])],
+        x: &[[[f64; W]; 4]; CG],
+        part: &mut [[[[f64; 4]; 4]; CG]],
+    ) {
+        const { assert!(W == 8) };
+        // SAFETY: every lane array holds 8 values, every row of part 16 CG (indexed, so
+        // bounds-checked).
+        unsafe {
+            let mut xs = [[(_mm256_setzero_pd(), _mm256_setzero_pd()); 4]; CG];
+            for g in 0..CG {
+                for q in 0..4 {
+                    xs[g][q] = halves(&x[g][q]);
+                }
+            }
+            for (k, v) in visits {
+                let (va, vb) = halves(v);
+                let row = &mut part[*k];
+                for g in 0..CG {
+                    for q in 0..4 {
+                        let p = row[g][q].as_mut_ptr();
+                        let s = _mm256_add_pd(_mm256_mul_pd(va, xs[g][q].0), _mm256_mul_pd(vb, xs[g][q].1));
+                        _mm256_storeu_pd(p, _mm256_add_pd(_mm256_loadu_pd(p), s));
+                    }
+                }
+            }
+        }
+    }
+
     /// [`anal`] of a group of blocks at once from row k0 to K, degrees outer and blocks
     /// inner (ducc0's order): a row's sums stay in registers while the blocks' recurrences
     /// step in L1, two rows per pass over the group, which share each block's loads of t and
@@ -3389,6 +3421,9 @@ mod avx2 {
         _: usize,
         _: &mut Vec<(usize, [f64; W])>,
     ) -> Option<(usize, [f64; W], [f64; W])> {
+        unreachable!()
+    }
+    pub unsafe fn replay<const CG: usize>(_: &[(usize, [f64; W])], _: &[[[f64; W]; 4]; CG], _: &mut [[[[f64; 4]; 4]; CG]]) {
         unreachable!()
     }
     pub unsafe fn anal_group<const CG: usize>(
