@@ -1389,12 +1389,14 @@ impl ShtPlan {
     /// [`Self::anal_column`]'s partial sums on AVX2 (`avx512` unset): the active blocks in
     /// groups of up to [`GROUP`], summed by [`avx2::anal_group`] with degrees outer, so that
     /// each row of `part` is read and written once per group rather than once per block (the
-    /// rows outgrow L1 at low m: 128 CG bytes per k). Every block's scaled phase runs first,
-    /// its contributions kept; then per group each block adds them and runs alone from where
-    /// it turned plain up to the group's latest start, and the group runs together from
-    /// there. Per row the blocks' terms come in block order, as in the loop of
-    /// [`Self::anal_column`] (the same bits). A block whose column ends in its scaled phase
-    /// closes the group before it.
+    /// rows outgrow L1 at low m: 128 CG bytes per k). Every block's scaled phase runs first
+    /// (on AVX2), its contributions kept. Then per group, where its blocks turn plain no
+    /// earlier than the blocks after them (the usual order, from the poles), all kept
+    /// contributions are added and each block joins the group kernel at the step where it
+    /// turns plain; otherwise each block adds its own and runs alone up to the group's latest
+    /// start, and the group runs together from there. Either way the blocks' terms come in
+    /// block order per row, as in the loop of [`Self::anal_column`] (the same bits). A block
+    /// whose column ends in its scaled phase closes the group before it.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn anal_groups<const CG: usize>(
