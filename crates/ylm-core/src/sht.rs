@@ -1169,20 +1169,6 @@ impl ShtPlan {
                 |s, l, spec| {
                     let (dr, k) = (s / c, s % c);
                     let (_, wr, phases) = &ring[dr];
-                    if 2 * l_max < n && phases.is_none() {
-                        // ring_fourier's first case, read from the lane (the same values)
-                        let out = &mut group[dr * stride..];
-                        for m0 in (0..=l_max).step_by(M_CHUNK) {
-                            let run = &spec[m0..=l_max.min(m0 + M_CHUNK - 1)];
-                            let o = &mut out[(m0 / M_CHUNK) * chunk_stride + 2 * k..][..2 * c * (run.len() - 1) + 2];
-                            for (i, z) in run.iter().enumerate() {
-                                o[2 * c * i] = wr * z.re[l];
-                                o[2 * c * i + 1] = -wr * z.im[l];
-                            }
-                        }
-                        out[2 * k + 1] = 0.0;
-                        return;
-                    }
                     for (o, v) in one.iter_mut().zip(spec) {
                         *o = Complex::new(v.re[l], v.im[l]);
                     }
@@ -1415,20 +1401,20 @@ impl ShtPlan {
         // contributions in `visits` (k, λ_k masked)
         let mut starts: Vec<(usize, usize)> = Vec::with_capacity(GROUP);
         let mut visits: Vec<(usize, [f64; W])> = Vec::new();
+        let (base, stride) = self.fourier_at(c, m);
+        let next = self.fourier_at(c, m + 1).0 + ch0 * 2;
         for (bi, sd) in seeds.iter().enumerate() {
             let Some((b0, _)) = self.active_block(bi, m) else {
                 continue;
             };
             let (z, t) = self.lanes_zt(b0);
-            let (base, stride) = self.fourier_at(c, m);
             let rings = &self.block_rings[bi];
             let inputs = BlockInputs { g, rings, stride, off: base + ch0 * 2 };
             // SAFETY: groups run only where `simd` is set (AVX2 and FMA).
             let x = unsafe { avx2::inputs::<CG>(&inputs, &z) };
             if (m + 1) % 4 == 0 {
-                // the next column's inputs start a cache line: a hint to fetch it, since
-                // these reads missed every cache
-                let next = self.fourier_at(c, m + 1).0 + ch0 * 2;
+                // the next column's inputs start a cache line (at one channel: four orders
+                // a line): a hint to fetch it, since these reads missed every cache
                 for r in rings.iter().flatten() {
                     prefetch(g, next + r * stride);
                 }
